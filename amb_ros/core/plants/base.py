@@ -1,0 +1,355 @@
+"""
+Common structure of every rig: rigid mechanics driven by electromagnets with flux states.
+
+State layout of every plant, shape (2 ndof + ncoil,):
+``[q (ndof), qdot (ndof), phi (ncoil)]`` with ``q`` the mechanical DOFs [m or rad] and ``phi``
+the flux of each coil [Wb] (flux linkage / turns). Each coil obeys Faraday's law
+``N dphi/dt = v - R i`` (Baloh et al. eq. (3); de Queiroz & Dawson eq. (3) written for the
+flux linkage ``lambda = L(y) I``), its air gap is affine in the DOFs, ``g = g0 + J q``
+(Mouille & Lottin eqs. (3)-(4)), and it pulls the rotor towards itself, so the generalized
+magnetic force is ``Q = -J^T F`` (virtual work).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..params import Params, param
+
+MU0 = 4e-7 * np.pi  # permeability of free space [H/m]
+
+
+@dataclass(frozen=True)
+class PlantParams(Params):
+    """Parameters of the plant node common to every rig (realism options off by default)."""
+
+    initial_position: tuple = param((), 'm or rad', description='initial DOF positions')
+    initial_velocity: tuple = param((), 'm/s or rad/s', description='initial DOF velocities')
+    initial_flux: tuple = param((), 'Wb', description='initial coil fluxes')
+    substeps: int = param(1, '', 1, 100, 'RK4 sub-steps per control sample', read_only=True)
+    seed: int = param(0, '', 0, 2**31 - 1, 'seed of the sensor noise', read_only=True)
+    v_max: float = param(0.0, 'V', 0.0, 1e5, 'amplifier voltage limit (0 = unlimited)')
+    amplifier: str = param('linear', '', description='coil drive: linear, chopper (PWM from '
+                           'the supply v_max) or ideal_force (voltage field carries force)',
+                           choices=('linear', 'chopper', 'ideal_force'), read_only=True)
+    unidirectional: bool = param(False, '', description='amplifier passes no negative current')
+    b_sat: float = param(0.0, 'T', 0.0, 5.0, 'core saturation flux density (0 = linear iron)')
+    noise_position: float = param(0.0, 'm', 0.0, 1e-3, 'rms gap sensor noise')
+    noise_velocity: float = param(0.0, 'm/s', 0.0, 1.0, 'rms gap-rate sensor noise')
+    noise_current: float = param(0.0, 'A', 0.0, 10.0, 'rms current sensor noise')
+    quant_position: float = param(0.0, 'm', 0.0, 1e-4, 'gap sensor resolution (0 = none)')
+    quant_current: float = param(0.0, 'A', 0.0, 1.0, 'current sensor resolution (0 = none)')
+    computation_delay: bool = param(False, '', description='apply voltage k during sample k+1')
+    touchdown: bool = param(True, '', description='backup bearing stops the rotor at the '
+                            'clearance (else the gap limit is ignored)')
+    watchdog_ms: float = param(50.0, 'ms', 0.0, 1e4, 'time without a valid voltage before the '
+                               'safe action (coils de-energized)')
+
+
+class Plant:
+    """
+    Base class of a rig: mechanics, coils, gaps and outputs over named DOFs and coils.
+
+    Subclasses set ``DOFS``, ``COILS``, ``Rig`` (a Params subclass of physical constants) and
+    implement ``_build()`` to fill ``J``, ``g0``, ``M``, ``R``, ``N``, ``area``, ``g_iron``,
+    ``gap_min``, ``gap_max`` and ``gravity``; coils follow the reluctance model unless the
+    subclass overrides ``current``/``force``/``flux_from_current``.
+
+    Parameters
+    ----------
+    rig : dict or Params, optional
+        Overrides of the rig constants.
+    options : PlantParams, optional
+        Realism options (saturation, unidirectional amplifier, touchdown).
+
+    """
+
+    NAME = ''
+    DOFS = ()
+    COILS = ()
+    Rig = Params
+    DESCRIPTION = ''
+
+    def __init__(self, rig=None, options=None):
+        self.rig = rig if isinstance(rig, Params) else self.Rig.from_dict(rig or {})
+        self.options = options or PlantParams()
+        self.ndof = len(self.DOFS)
+        self.ncoil = len(self.COILS)
+        self.nx = 2 * self.ndof + self.ncoil
+        self.gravity = np.zeros(self.ndof)
+        self.g_iron = np.zeros(self.ncoil)
+        self.rotor_speed = 0.0
+        self.frozen_flux = False
+        self._build()
+        self.Minv = np.linalg.inv(self.M)
+        self.J_pinv = np.linalg.pinv(self.J)
+        self.b_sat = float(self.options.b_sat)
+        self.sat_gap = 2.0 * self.g0  # MMF gap of the saturation knee [m]
+
+    # -- names -----------------------------------------------------------------------------
+    @property
+    def state_names(self):
+        """Names of the state entries in layout order."""
+        return (list(self.DOFS) + [d + '_dot' for d in self.DOFS]
+                + ['phi_' + c for c in self.COILS])
+
+    def split(self, x):
+        """Return views ``(q, qdot, phi)`` of a state vector."""
+        n = self.ndof
+        return x[:n], x[n:2 * n], x[2 * n:]
+
+    # -- coils (reluctance model) ----------------------------------------------------------
+    def current(self, g, phi):
+        """
+        Coil current from gap and flux (Ampere's law, Baloh et al. Sec. 2, i = R(g) phi / N).
+
+        Parameters
+        ----------
+        g : ndarray, shape (ncoil,)
+            Air gaps [m].
+        phi : ndarray, shape (ncoil,)
+            Coil fluxes [Wb].
+
+        Returns
+        -------
+        ndarray, shape (ncoil,)
+            Currents [A]. With ``b_sat`` set, the iron adds an MMF ``sat_gap B (B/B_sat)^8``
+            (a polynomial saturation knee: the current doubles at B_sat at the nominal gap).
+
+        """
+        b = phi / self.area
+        mmf = (2.0 * g + self.g_iron) * b
+        if self.b_sat > 0.0:
+            mmf = mmf + self.sat_gap * b * (b / self.b_sat) ** 8
+        return mmf / (MU0 * self.N)
+
+    def flux_from_current(self, g, i):
+        """
+        Coil flux from gap and current for unsaturated iron (Baloh et al. eq. (24)).
+
+        Parameters
+        ----------
+        g, i : ndarray, shape (ncoil,)
+            Air gaps [m] and currents [A].
+
+        Returns
+        -------
+        ndarray, shape (ncoil,)
+            Fluxes [Wb].
+
+        """
+        return MU0 * self.area * self.N * i / (2.0 * g + self.g_iron)
+
+    def force(self, g, phi):
+        """
+        Attractive coil force, ``F = -1/2 dR/dg phi^2 = phi^2 / (mu0 A)`` (Baloh et al. (5)).
+
+        Returns
+        -------
+        ndarray, shape (ncoil,)
+            Forces [N] (always >= 0: a magnet only pulls).
+
+        """
+        return phi * phi / (MU0 * self.area)
+
+    def inductance(self, g):
+        """Small-signal coil inductance ``N^2 / R(g)`` [H], shape (ncoil,)."""
+        return MU0 * self.area * self.N ** 2 / (2.0 * g + self.g_iron)
+
+    # -- mechanics -------------------------------------------------------------------------
+    def gaps(self, q):
+        """Air gap of each coil [m], ``g = g0 + J q``, shape (ncoil,)."""
+        return self.g0 + self.J @ q
+
+    def gap_rates(self, qdot):
+        """Rate of each air gap [m/s], shape (ncoil,)."""
+        return self.J @ qdot
+
+    def dofs_from_gaps(self, g):
+        """Least-squares DOF positions from measured gaps, shape (ndof,)."""
+        return self.J_pinv @ (np.asarray(g) - self.g0)
+
+    def generalized_force(self, f):
+        """Generalized magnetic force ``-J^T F`` on the DOFs [N or N m], shape (ndof,)."""
+        return -self.J.T @ f
+
+    def gyroscopic(self, qdot):
+        """Gyroscopic generalized force [N m]; zero except on spinning rotors."""
+        return 0.0
+
+    def wrench_to_generalized(self, force, torque):
+        """
+        Map an external wrench in the rig frame to generalized forces on the DOFs.
+
+        Parameters
+        ----------
+        force : array_like, shape (3,)
+            Force [N] along x, y, z.
+        torque : array_like, shape (3,)
+            Torque [N m] about x, y, z.
+
+        Returns
+        -------
+        ndarray, shape (ndof,)
+
+        """
+        raise NotImplementedError
+
+    def rhs(self, t, x, v, d):
+        """
+        State derivative ``f(t, x, v, d)``.
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (the rigs are time invariant).
+        x : ndarray, shape (nx,)
+            State.
+        v : ndarray, shape (ncoil,)
+            Coil voltages [V].
+        d : ndarray, shape (ndof,)
+            Generalized disturbance [N or N m].
+
+        Returns
+        -------
+        ndarray, shape (nx,)
+
+        """
+        n = self.ndof
+        q, qd, phi = x[:n], x[n:2 * n], x[2 * n:]
+        g = self.g0 + self.J @ q
+        i = self.current(g, phi)
+        f = self.force(g, phi)
+        qdd = self.Minv @ (-self.J.T @ f + d + self.gravity + self.gyroscopic(qd))
+        if self.frozen_flux:  # ideal force actuator: the flux (hence force) is held
+            return np.concatenate((qd, qdd, np.zeros(self.ncoil)))
+        phid = (v - self.R * i) / self.N
+        if self.options.unidirectional:
+            # The amplifier's diodes block negative current: the flux stops at zero.
+            phid = np.where((phi <= 0.0) & (phid < 0.0), 0.0, phid)
+        return np.concatenate((qd, qdd, phid))
+
+    def constrain(self, x):
+        """
+        Apply the backup bearing: no gap below ``gap_min`` or above ``gap_max``.
+
+        The rotor stops at the clearance (the closing velocity is removed, an inelastic
+        touchdown); a coil flux of a unidirectional amplifier stays non-negative.
+
+        Returns
+        -------
+        ndarray, shape (nx,)
+            The constrained state (a copy when changed).
+        bool
+            True when a limit was active.
+
+        """
+        if self.options.unidirectional:
+            phi = x[2 * self.ndof:]
+            if np.any(phi < 0.0):
+                x = x.copy()
+                x[2 * self.ndof:] = np.maximum(phi, 0.0)
+        if not self.options.touchdown:
+            return x, False
+        n = self.ndof
+        g = self.g0 + self.J @ x[:n]
+        low = g < self.gap_min
+        high = g > self.gap_max
+        if not (low.any() or high.any()):
+            return x, False
+        x = x.copy()
+        for _ in range(3):
+            g = self.g0 + self.J @ x[:n]
+            viol = np.where(g < self.gap_min, g - self.gap_min,
+                            np.where(g > self.gap_max, g - self.gap_max, 0.0))
+            k = int(np.argmax(np.abs(viol)))
+            if viol[k] == 0.0:
+                break
+            row = self.J[k]
+            norm2 = row @ row
+            x[:n] -= viol[k] * row / norm2
+            rate = row @ x[n:2 * n]
+            if rate * viol[k] > 0.0:  # still moving into the wall
+                x[n:2 * n] -= rate * row / norm2
+        return x, True
+
+    # -- operating point -------------------------------------------------------------------
+    def equilibrium(self):
+        """
+        Nominal operating point.
+
+        Returns
+        -------
+        x : ndarray, shape (nx,)
+            Equilibrium state.
+        v : ndarray, shape (ncoil,)
+            Coil voltages that hold it.
+
+        """
+        raise NotImplementedError
+
+    def holding_voltage(self, x):
+        """Voltages that keep every flux constant at state ``x``, ``v = R i`` [V]."""
+        q, _, phi = self.split(x)
+        return self.R * self.current(self.gaps(q), phi)
+
+    def linearize(self, x, v, eps=1e-7):
+        """
+        Jacobians of ``rhs`` by central differences.
+
+        Returns
+        -------
+        A : ndarray, shape (nx, nx)
+        B : ndarray, shape (nx, ncoil)
+
+        """
+        d = np.zeros(self.ndof)
+        A = np.zeros((self.nx, self.nx))
+        B = np.zeros((self.nx, self.ncoil))
+        scale_x = np.maximum(np.abs(x), self.state_scale())
+        for k in range(self.nx):
+            h = eps * scale_x[k]
+            e = np.zeros(self.nx)
+            e[k] = h
+            A[:, k] = (self.rhs(0.0, x + e, v, d) - self.rhs(0.0, x - e, v, d)) / (2 * h)
+        scale_v = np.maximum(np.abs(v), 1.0)
+        for k in range(self.ncoil):
+            h = eps * scale_v[k]
+            e = np.zeros(self.ncoil)
+            e[k] = h
+            B[:, k] = (self.rhs(0.0, x, v + e, d) - self.rhs(0.0, x, v - e, d)) / (2 * h)
+        return A, B
+
+    def state_scale(self):
+        """Typical magnitude of each state entry, for finite differences and test grids."""
+        clearance = float(np.min(self.g0 - self.gap_min))
+        lever = np.max(np.abs(self.J), axis=0)
+        pos = clearance / lever
+        phi = self.area * 0.3 * np.ones(self.ncoil)
+        return np.concatenate((pos, pos * 100.0, phi))
+
+    def initial_state(self, options=None):
+        """
+        State at rest (or as ``options`` say), shape (nx,).
+
+        Parameters
+        ----------
+        options : PlantParams, optional
+            ``initial_position``, ``initial_velocity`` and ``initial_flux`` (empty = zero).
+
+        """
+        options = options or self.options
+        x = np.zeros(self.nx)
+        for k, values, count in ((0, options.initial_position, self.ndof),
+                                 (self.ndof, options.initial_velocity, self.ndof),
+                                 (2 * self.ndof, options.initial_flux, self.ncoil)):
+            if values:
+                if len(values) != count:
+                    raise ValueError(f'expected {count} values, got {len(values)}')
+                x[k:k + count] = values
+        return x
+
+    def clearance_box(self):
+        """Per-DOF half range that keeps every gap within its limits [m or rad]."""
+        lever = np.max(np.abs(self.J), axis=0)
+        return float(np.min(self.g0 - self.gap_min)) / lever

@@ -1,0 +1,230 @@
+"""
+Scenario files: ROS 2 params files with a section per node plus the shared ``/**`` section.
+
+``config/scenarios/<name>.yaml`` works unchanged with ``--ros-args --params-file``. Shared keys
+(``model``, ``rate_hz``, ``timing``, ``run_duration``, ``rig``) sit under ``/**`` so every node
+builds the same rig; node sections override them. The first comment line is the one-line
+description that ``amb scenarios`` prints. Overrides use the ``-p node.param:=value`` syntax of
+``ros2 run`` with ROS value typing (``2e-5`` is a double, ``[1, 2]`` an array).
+"""
+
+import copy
+import os
+import re
+from pathlib import Path
+
+import yaml
+
+from .controller_core import ControllerParams
+from .disturbances import DisturbanceParams
+from .estimators import EstimatorParams
+from .laws import LAWS
+from .params import ParameterError, lookup
+from .plants import PLANTS, PlantParams
+
+NODES = ('plant', 'flux_estimator', 'controller', 'disturbance', 'recorder')
+SHARED = ('model', 'rate_hz', 'timing', 'run_duration', 'rig')
+TIMINGS = ('lockstep', 'realtime')
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that reads ``1e-4`` as a float, as the ROS params parser does."""
+
+
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^[-+]?\.(inf|Inf)$|^\.(nan|NaN)$'),
+    list('-+0123456789.'))
+
+
+def scenario_dir():
+    """Folder of the scenario files: ``AMB_SCENARIO_DIR``, the source tree or the share dir."""
+    env = os.environ.get('AMB_SCENARIO_DIR')
+    candidates = [Path(env)] if env else []
+    here = Path(__file__).resolve()
+    candidates.append(here.parents[2] / 'config' / 'scenarios')
+    candidates.append(Path(os.sys.prefix) / 'share' / 'amb_ros' / 'config' / 'scenarios')
+    for path in candidates:
+        if path.is_dir():
+            return path
+    raise FileNotFoundError('no scenario folder found (set AMB_SCENARIO_DIR)')
+
+
+def parse_value(text):
+    """
+    Type a command-line parameter value the way ROS 2 does.
+
+    ``true``/``false`` are booleans, integers and doubles are numbers, ``[a, b]`` is an array
+    of such items, anything else is a string.
+    """
+    text = text.strip()
+    if text.startswith('[') and text.endswith(']'):
+        inner = text[1:-1].strip()
+        return [parse_value(item) for item in inner.split(',')] if inner else []
+    if text.lower() in ('true', 'false'):
+        return text.lower() == 'true'
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text.strip('\'"')
+
+
+class Scenario:
+    """
+    A loaded scenario: parameters per node, shared keys merged in.
+
+    Parameters
+    ----------
+    name : str
+        Scenario name (file stem).
+    data : dict
+        The params-file content.
+    path : Path, optional
+        File it came from.
+    description : str
+        One-line description.
+
+    """
+
+    def __init__(self, name, data, path=None, description=''):
+        self.name = name
+        self.path = path
+        self.description = description
+        self.data = data
+
+    @classmethod
+    def load(cls, name_or_path):
+        """Load by name (from ``scenario_dir()``) or by path."""
+        path = Path(name_or_path)
+        if not path.suffix:
+            path = scenario_dir() / f'{name_or_path}.yaml'
+        if not path.is_file():
+            names = ', '.join(n for n, _ in list_scenarios())
+            raise ParameterError(f'no scenario {name_or_path!r}; available: {names}')
+        text = path.read_text()
+        first = text.splitlines()[0] if text else ''
+        description = first.lstrip('#').strip() if first.startswith('#') else ''
+        data = yaml.load(text, Loader=_Loader) or {}
+        return cls(path.stem, data, path, description)
+
+    def section(self, node):
+        """The ``ros__parameters`` of a node section (a copy), without shared keys."""
+        return copy.deepcopy((self.data.get(node) or {}).get('ros__parameters', {}))
+
+    def shared(self):
+        """The shared ``/**`` parameters."""
+        return copy.deepcopy((self.data.get('/**') or {}).get('ros__parameters', {}))
+
+    def params(self, node):
+        """Shared keys overlaid by the node's own section."""
+        merged = self.shared()
+        for key, value in self.section(node).items():
+            if isinstance(value, dict) and isinstance(merged.get(key), dict):
+                merged[key].update(value)
+            else:
+                merged[key] = value
+        return merged
+
+    def override(self, assignments):
+        """
+        Apply ``node.param:=value`` overrides (``rig.x`` and ``law.gain`` nest).
+
+        Raises
+        ------
+        ParameterError
+            On a malformed assignment or an unknown node.
+
+        """
+        for item in assignments or ():
+            if ':=' not in item or '.' not in item.split(':=')[0]:
+                raise ParameterError(f'override {item!r} is not of the form node.param:=value')
+            key, value = item.split(':=', 1)
+            node, *names = key.split('.')
+            if node not in NODES and node != '/**':
+                raise ParameterError(f'unknown node {node!r} in {item!r}; nodes: '
+                                     f'{", ".join(NODES)}')
+            target = self.data.setdefault(node, {}).setdefault('ros__parameters', {})
+            for name in names[:-1]:
+                target = target.setdefault(name, {})
+            target[names[-1]] = parse_value(value)
+        return self
+
+    # -- typed views -----------------------------------------------------------------------
+    def model(self):
+        """Rig name (validated)."""
+        name = self.shared().get('model', self.section('plant').get('model'))
+        lookup(PLANTS, name, 'plant model')
+        return name
+
+    def rate_hz(self):
+        """Control rate [Hz]."""
+        rate = float(self.params('plant').get('rate_hz', 10000.0))
+        if not 1.0 <= rate <= 1e6:
+            raise ParameterError(f'rate_hz {rate:g} is outside [1, 1e6] Hz')
+        return rate
+
+    def timing(self):
+        """Timing mode of the network (``lockstep`` or ``realtime``)."""
+        timing = self.params('plant').get('timing', 'lockstep')
+        if timing not in TIMINGS:
+            raise ParameterError(f'timing {timing!r} is not one of {", ".join(TIMINGS)}')
+        return timing
+
+    def duration(self):
+        """Default run length [s]."""
+        return float(self.shared().get('run_duration', 1.0))
+
+    def rig(self, node='plant'):
+        """Rig constant overrides as seen by a node."""
+        return dict(self.params(node).get('rig', {}))
+
+    def plant_options(self):
+        """``PlantParams`` of the plant node."""
+        values = {k: v for k, v in self.params('plant').items() if k not in SHARED}
+        return PlantParams.from_dict(values)
+
+    def estimator_params(self):
+        """``EstimatorParams`` of the flux estimator node."""
+        values = {k: v for k, v in self.params('flux_estimator').items() if k not in SHARED}
+        return EstimatorParams.from_dict(values)
+
+    def controller_params(self):
+        """``(ControllerParams, gains per law)`` of the controller node."""
+        values = {k: v for k, v in self.params('controller').items() if k not in SHARED}
+        gains = {k: values.pop(k) for k in list(values) if k in LAWS}
+        return ControllerParams.from_dict(values), gains
+
+    def disturbance_params(self):
+        """``DisturbanceParams`` of the disturbance node."""
+        values = {k: v for k, v in self.params('disturbance').items() if k not in SHARED}
+        return DisturbanceParams.from_dict(values)
+
+    def recorder_params(self):
+        """Recorder settings (storage, topics)."""
+        return {k: v for k, v in self.params('recorder').items() if k not in SHARED}
+
+    def validate(self):
+        """Build every typed view, so a bad file fails before anything runs."""
+        plant = PLANTS[self.model()]
+        plant.Rig.from_dict(self.rig('plant'))
+        self.rate_hz()
+        self.timing()
+        self.plant_options()
+        self.estimator_params()
+        params, gains = self.controller_params()
+        for name, values in gains.items():
+            LAWS[name].Gains.from_dict(values)
+        self.disturbance_params()
+        return self
+
+
+def list_scenarios():
+    """Scenario names with their descriptions, ``[(name, description)]`` sorted by name."""
+    folder = scenario_dir()
+    out = []
+    for path in sorted(folder.glob('*.yaml')):
+        first = path.read_text().splitlines()[:1]
+        out.append((path.stem, first[0].lstrip('#').strip() if first else ''))
+    return out
