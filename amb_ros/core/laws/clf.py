@@ -9,7 +9,11 @@ generalized flux ``phi1 - phi2``), ``u = e / N``, ``kappa = m mu0 A_g``;
 - ``clf_praly``: Proposition 1, eqs. (19)-(21): ``sigma = -k1 x1 - k2 x2``,
   ``u0 = sgn(sigma) |sigma|^(1/2)`` (20), ``V0 = z^T P z`` with ``A^T P + P A = -I`` (15),
   ``Theta = gamma (x3 - u0)`` (21).
-- ``clf_sontag``: Sontag's formula (5) with the clf (18).
+- ``clf_sontag``: Sontag's formula (5) with the clf (18), generalized with the weight q of
+  ``(L_g V)^4`` (``q = 1`` is (5) as printed). Sontag's formula is not invariant under a
+  scaling of V, and in the SI units of (3) (``x1 ~ 1e-12``) the printed formula barely acts
+  (``u = -L_g V`` where ``L_f V = 0``); the scenario uses ``q = 1e10``, which gives the
+  settling time of the Praly law at the same initial state.
 
 The quotient in (19) has the removable singularity ``x3^[2p] = u0^[2p]``, i.e. ``x3 = u0``:
 both bracketed terms carry a factor ``(u0 - x3)``. It is evaluated through divided differences
@@ -43,6 +47,7 @@ class ClfGains(Params):
     beta: float = param(1.0, '', 1e-12, 1e12, 'weight of V0^alpha')
     gamma: float = param(30.0, '1/s', 0.0, 1e8, 'Theta = gamma (x3 - u0), eq. (21)')
     divisor_floor: float = param(1e-12, 'Wb', 0.0, 1.0, 'floor of |x3| + |u0| at the origin')
+    q: float = param(1.0, '', 1e-12, 1e30, "clf_sontag: weight of (L_g V)^4 in Sontag's formula")
 
     def check(self):
         """Require ``alpha > 1/2`` (so that V0^alpha is C^1)."""
@@ -169,10 +174,10 @@ class ClfSontag(_ZeroBiasClf):
             dv_dz = dv_dz + g.alpha * g.beta * v0 ** (g.alpha - 1.0) * 2.0 * (self.P @ z)
         lfv = dv_dz[0] * x2 + dv_dz[1] * spow(x3, 2)
         lgv = spow(x3, 2 * p) - spow(u0, 2 * p)
-        b4 = lgv ** 4
+        b4 = g.q * lgv ** 4
         if lgv == 0.0:
             return 0.0
         root = np.sqrt(lfv * lfv + b4)
         if lfv <= 0.0:
-            return -lgv ** 3 / (root - lfv)
+            return -g.q * lgv ** 3 / (root - lfv)
         return -(lfv + root) / lgv

@@ -18,7 +18,10 @@ works (the other gets duty ratio 0). With the coil current approximated by the a
 degree five in the duty ratio gamma, reduced to its cubic part (the ``gamma^4, gamma^5`` terms
 carry the factor ``R Te / L <= 0.1``); its one root in [0, 1] is found by safeguarded Newton.
 Saturation rules of the simulation section: ``gamma = 1`` if the required force is at least the
-mean force at ``gamma = 1``, ``gamma = 0`` if at most the one at ``gamma = 0``.
+mean force at ``gamma = 1``, ``gamma = 0`` if at most the one at ``gamma = 0``. The idle magnet
+of a pair free-wheels with the time constant L/R and still pulls; its mean force over the
+sample (the same cubic at ``gamma = 0``) is added to the working magnet's target, so the pair
+delivers the required net force (the paper neglects this residual).
 """
 
 from dataclasses import dataclass
@@ -133,7 +136,7 @@ def mean_force_cubic(i0, gap, inductance, resistance, supply, dt, d_const):
     return (d_const / (3.0 * gap ** 2))[:, None] * total[:, :4]
 
 
-def solve_duty(coeffs, target, iterations=30):
+def solve_duty(coeffs, target, iterations=12):
     """
     Duty ratios with the saturation rules: the root in [0, 1] of ``cubic(gamma) = target``.
 
@@ -185,7 +188,7 @@ class DigitalInversion(Law):
         dt = self.dt
         f_t, g_t = zoh_discretize(np.array([[0.0, 1.0], [0.0, 0.0]]),
                                   np.array([[0.0], [1.0]]), dt)
-        self.k_translation = self._place(f_t, g_t, g.translation_poles)
+        self.k_translation = self._place(f_t, g_t, g.translation_poles)[0]
         self.speed = None
         self.update_speed(self.plant.rotor_speed)
 
@@ -209,7 +212,7 @@ class DigitalInversion(Law):
         """Discrete closed-loop poles of the translation and rotation subsystems."""
         f_t, g_t = zoh_discretize(np.array([[0.0, 1.0], [0.0, 0.0]]),
                                   np.array([[0.0], [1.0]]), self.dt)
-        return (np.linalg.eigvals(f_t - g_t @ self.k_translation),
+        return (np.linalg.eigvals(f_t - g_t @ self.k_translation[None, :]),
                 np.linalg.eigvals(self.f_rot - self.g_rot @ self.k_rotation))
 
     def coil_forces(self, q, qd, ref):
@@ -241,6 +244,11 @@ class DigitalInversion(Law):
         plant = self.plant
         coeffs = mean_force_cubic(meas.currents, meas.gaps, plant.inductance(meas.gaps),
                                   plant.R, self.gains.supply_voltage, self.dt, plant.D)
-        duty = solve_duty(coeffs, forces)
+        residual = coeffs[:, 0]  # mean force of each coil free-wheeling (gamma = 0)
+        target = forces.copy()
+        for pos, neg in self.PAIRS:
+            idle, busy = (neg, pos) if forces[pos] > 0.0 else (pos, neg)
+            target[busy] = forces[busy] + residual[idle]
+        duty = solve_duty(coeffs, target)
         return duty * self.gains.supply_voltage, {'U1': pair_force[0],
                                                   'duty_max': float(duty.max())}

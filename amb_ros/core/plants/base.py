@@ -26,6 +26,9 @@ class PlantParams(Params):
     initial_position: tuple = param((), 'm or rad', description='initial DOF positions')
     initial_velocity: tuple = param((), 'm/s or rad/s', description='initial DOF velocities')
     initial_flux: tuple = param((), 'Wb', description='initial coil fluxes')
+    start_at_equilibrium: bool = param(False, '', description='start from the rig\'s nominal '
+                                       'operating point (initial_* values still override)',
+                                       read_only=True)
     substeps: int = param(1, '', 1, 100, 'RK4 sub-steps per control sample', read_only=True)
     seed: int = param(0, '', 0, 2**31 - 1, 'seed of the sensor noise', read_only=True)
     v_max: float = param(0.0, 'V', 0.0, 1e5, 'amplifier voltage limit (0 = unlimited)')
@@ -335,11 +338,12 @@ class Plant:
         Parameters
         ----------
         options : PlantParams, optional
-            ``initial_position``, ``initial_velocity`` and ``initial_flux`` (empty = zero).
+            ``initial_position``, ``initial_velocity`` and ``initial_flux`` (empty = zero, or
+            the equilibrium with ``start_at_equilibrium``).
 
         """
         options = options or self.options
-        x = np.zeros(self.nx)
+        x = self.equilibrium()[0] if options.start_at_equilibrium else np.zeros(self.nx)
         for k, values, count in ((0, options.initial_position, self.ndof),
                                  (self.ndof, options.initial_velocity, self.ndof),
                                  (2 * self.ndof, options.initial_flux, self.ncoil)):

@@ -7,7 +7,7 @@ mechanical-model section). Gaps (3)-(4); force ``F = D i^2 / g^2`` (8), which is
 reluctance magnet with ``D = mu0 A N^2 / 4``. Disturbing forces ``Fy, Fz`` act at distance
 ``lb`` from G. Gravity acts along -z: the upper magnets l2, r2 carry the weight. The rig
 numbers are chosen (the paper gives none): a 10 kg, 0.5 m spindle, 0.5 mm gaps, 100 V supply,
-coil time constant L/R = 23 ms so that Te / tau <= 0.1 at every rate above 500 Hz.
+coil time constant L/R = 10 ms so that Te / tau <= 0.1 at every rate above 1 kHz.
 """
 
 from dataclasses import dataclass
@@ -30,7 +30,7 @@ class ShaftRig(Params):
     lb: float = param(0.30, 'm', 0.0, 10.0, 'G to the disturbing force (tool)')
     gap: float = param(5e-4, 'm', 1e-5, 1e-2, 'nominal gap w')
     area: float = param(4e-4, 'm^2', 1e-6, 1.0, 'pole area A')
-    turns: float = param(300.0, '', 1.0, 1e5, 'coil turns N')
+    turns: float = param(200.0, '', 1.0, 1e5, 'coil turns N')
     resistance: float = param(2.0, 'Ohm', 1e-3, 1e3, 'coil resistance R')
     clearance: float = param(4e-4, 'm', 1e-6, 1e-2, 'travel to the backup bearing')
     gravity: float = param(9.81, 'm/s^2', 0.0, 100.0, 'gravity along -z')

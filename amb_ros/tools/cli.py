@@ -1,0 +1,219 @@
+"""
+The ``amb`` command: sim, run, analyze, param, scenarios, bench.
+
+Errors in the user's input (a scenario, a bag, a parameter) print one line and exit with 2;
+nothing prints a traceback for them.
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from ..core.bag.reader import BagError, read_bag
+from ..core.params import ParameterError
+
+
+def _fail(command, message):
+    print(f'amb {command}: error: {message}', file=sys.stderr)
+    return 2
+
+
+def _flatten(metrics):
+    flat = {}
+    for key, value in metrics.items():
+        if isinstance(value, dict) and key != 'messages_per_topic':
+            for sub, v in value.items():
+                flat[f'{key}.{sub}'] = v
+        elif key not in ('messages_per_topic', 'skipped', 'bag'):
+            flat[key] = value
+    return flat
+
+
+def _format(value):
+    if value is None:
+        return '-'
+    if isinstance(value, float):
+        return f'{value:.4g}'
+    return str(value)
+
+
+def print_table(results, out=sys.stdout):
+    """Print metrics of several bags side by side (one column per bag)."""
+    flats = [_flatten(r) for r in results]
+    keys = []
+    for flat in flats:
+        keys.extend(k for k in flat if k not in keys)
+    names = [Path(r['bag']).name for r in results]
+    width = max(len(k) for k in keys) + 2
+    cols = [max(12, len(n) + 2) for n in names]
+    print(''.ljust(width) + ''.join(n.rjust(c) for n, c in zip(names, cols)), file=out)
+    for key in keys:
+        row = ''.join(_format(f.get(key)).rjust(c) for f, c in zip(flats, cols))
+        print(key.ljust(width) + row, file=out)
+
+
+def cmd_scenarios(args):
+    from ..core.scenario import list_scenarios
+    for name, description in list_scenarios():
+        print(f'{name:32s} {description}')
+    return 0
+
+
+def _default_bag(name):
+    return Path('runs') / f'{name}_{time.strftime("%Y%m%d-%H%M%S")}'
+
+
+def cmd_sim(args):
+    from ..core.bag.writer import write_run
+    from ..core.metrics import analyze
+    from ..core.scenario import Scenario
+    from ..core.simulation import simulate
+    try:
+        scenario = Scenario.load(args.scenario).override(args.param)
+        scenario.validate()
+        start = time.perf_counter()
+        run = simulate(scenario, args.duration)
+        elapsed = time.perf_counter() - start
+    except (ParameterError, ValueError) as err:
+        return _fail('sim', err)
+    simulated = len(run['stamp_ns']) / run.rate_hz
+    print(f'simulated {simulated:.3g} s of {scenario.name} in {elapsed:.3g} s '
+          f'(real-time factor {simulated / elapsed:.3g})', file=sys.stderr)
+    if args.no_bag:
+        return 0
+    bag = Path(args.bag) if args.bag else _default_bag(scenario.name)
+    options = scenario.plant_options()
+    try:
+        write_run(run, bag, args.storage, {'v_max': options.v_max,
+                                           'rig': scenario.rig('plant')})
+    except ValueError as err:
+        return _fail('sim', err)
+    data = read_bag(bag)
+    metrics = analyze(data)
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        print_table([metrics])
+    if not args.no_plot:
+        from .report import overview
+        page = overview(data, bag.parent / f'{bag.name}_report' / 'overview.png', scenario.name)
+        print(f'bag: {bag}\nreport: {page}', file=sys.stderr)
+    else:
+        print(f'bag: {bag}', file=sys.stderr)
+    return 0
+
+
+def cmd_analyze(args):
+    from ..core.metrics import analyze
+    results, datasets = [], []
+    for path in args.bags:
+        try:
+            data = read_bag(path)
+        except BagError as err:
+            return _fail('analyze', err)
+        for note in data.skipped:
+            print(f'amb analyze: skipped {note}', file=sys.stderr)
+        try:
+            results.append(analyze(data))
+        except (ParameterError, ValueError) as err:
+            return _fail('analyze', f'{path}: {err}')
+        datasets.append(data)
+    if args.json:
+        for r in results:
+            print(json.dumps(r))
+    else:
+        print_table(results)
+    if args.csv:
+        from .export import export_csv
+        for data in datasets:
+            folder = Path(args.csv) / Path(data.path).name if len(datasets) > 1 else args.csv
+            export_csv(data, folder)
+    if args.plot:
+        from .report import comparison, overview
+        for data in datasets:
+            page = overview(data, Path(f'{data.path}_report') / 'overview.png')
+            print(f'report: {page}', file=sys.stderr)
+        if len(datasets) > 1:
+            page = comparison(datasets, Path(f'{datasets[0].path}_report') / 'comparison.png')
+            print(f'report: {page}', file=sys.stderr)
+    return 0
+
+
+def cmd_bench(args):
+    from .bench import main as bench_main
+    return bench_main(args)
+
+
+def cmd_run(args):
+    from .launcher import run_network
+    try:
+        return run_network(args)
+    except (ParameterError, ValueError, BagError) as err:
+        return _fail('run', err)
+
+
+def cmd_param(args):
+    from .param_client import main as param_main
+    return param_main(args)
+
+
+def build_parser():
+    """The argument parser of ``amb``."""
+    parser = argparse.ArgumentParser(prog='amb', description='amb_ros tools')
+    sub = parser.add_subparsers(dest='command', required=True)
+
+    p = sub.add_parser('scenarios', help='list the scenarios')
+    p.set_defaults(func=cmd_scenarios)
+
+    for name, func, text in (('sim', cmd_sim, 'closed loop in one process'),
+                             ('run', cmd_run, 'every node as its own process')):
+        p = sub.add_parser(name, help=text)
+        p.add_argument('scenario', nargs='?' if name == 'run' else None,
+                       default='baloh_beam_product_sine' if name == 'run' else None)
+        p.add_argument('--duration', type=float, help='run length [s]')
+        p.add_argument('--bag', help='bag folder to write (default runs/<scenario>_<time>)')
+        p.add_argument('--storage', default='mcap', choices=('mcap', 'sqlite3'))
+        p.add_argument('-p', dest='param', action='append', default=[],
+                       metavar='NODE.PARAM:=VALUE', help='parameter override')
+        p.add_argument('--json', action='store_true', help='print the metrics as JSON')
+        p.add_argument('--no-plot', action='store_true', help='skip the plot report')
+        if name == 'sim':
+            p.add_argument('--no-bag', action='store_true', help='do not record')
+        else:
+            p.add_argument('--timing', choices=('realtime', 'lockstep'))
+            p.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: a free one)')
+        p.set_defaults(func=func)
+
+    p = sub.add_parser('analyze', help='metrics of bags, side by side')
+    p.add_argument('bags', nargs='+')
+    p.add_argument('--json', action='store_true')
+    p.add_argument('--plot', action='store_true')
+    p.add_argument('--csv', metavar='DIR')
+    p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser('param', help='parameters of a running node (as ros2 param)')
+    p.add_argument('verb', choices=('list', 'get', 'set', 'dump'))
+    p.add_argument('node')
+    p.add_argument('name', nargs='?')
+    p.add_argument('value', nargs='?')
+    p.add_argument('--timeout', type=float, default=5.0)
+    p.set_defaults(func=cmd_param)
+
+    p = sub.add_parser('bench', help='performance benchmarks (ratios side by side)')
+    p.add_argument('--quick', action='store_true', help='shorter runs')
+    p.add_argument('--only', action='append', default=[],
+                   help='sections: sim, laws, bag, network')
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv=None):
+    """Entry point of ``amb``."""
+    args = build_parser().parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

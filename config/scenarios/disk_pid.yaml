@@ -1,0 +1,28 @@
+# Bias-current PID baseline on the planar disk: lift-off from the backup bearing, realistic amplifier and sensors, 5 N load step
+/**:
+  ros__parameters:
+    model: disk
+    rate_hz: 10000.0
+    run_duration: 1.0
+plant:
+  ros__parameters:
+    initial_position: [0.0, -0.8e-3]
+    v_max: 50.0
+    b_sat: 1.2
+    noise_position: 1.0e-6
+    noise_velocity: 1.0e-4
+    noise_current: 1.0e-3
+    quant_position: 1.0e-7
+    quant_current: 1.0e-3
+    computation_delay: true
+controller:
+  ros__parameters:
+    law: pid
+    pid:
+      voltage_limit: 50.0
+disturbance:
+  ros__parameters:
+    kind: step
+    channel: force.y
+    amplitude: 5.0
+    start_time: 0.5

@@ -1,0 +1,22 @@
+"""Shared fixtures: scenario runs are cached per session (they are the slow part)."""
+
+import functools
+
+import pytest
+
+from amb_ros.core.scenario import Scenario
+from amb_ros.core.simulation import simulate
+
+
+@functools.lru_cache(maxsize=None)
+def _run(name, duration, overrides):
+    scenario = Scenario.load(name).override(list(overrides))
+    return simulate(scenario, duration)
+
+
+@pytest.fixture(scope='session')
+def run_scenario():
+    """``run_scenario(name, duration=None, *overrides)`` -> cached ``Run``."""
+    def run(name, duration=None, *overrides):
+        return _run(name, duration, tuple(overrides))
+    return run

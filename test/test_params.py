@@ -1,0 +1,87 @@
+"""Parameter validation and the scenario files."""
+
+import dataclasses
+
+import pytest
+import yaml
+
+from amb_ros.core.controller_core import ControllerParams
+from amb_ros.core.disturbances import DisturbanceParams
+from amb_ros.core.estimators import EstimatorParams
+from amb_ros.core.laws import LAWS
+from amb_ros.core.params import ParameterError
+from amb_ros.core.plants import PLANTS, PlantParams
+from amb_ros.core.scenario import Scenario, list_scenarios, parse_value, scenario_dir
+
+REQUIRED = ['baloh_beam_sum_startup', 'baloh_beam_product_startup', 'baloh_beam_sum_sine',
+            'baloh_beam_product_sine', 'queiroz_disk_backstepping', 'mouille_shaft_inversion',
+            'mouille_shaft_ideal_actuator', 'tsiotras_zero_bias_clf',
+            'tsiotras_zero_bias_sontag', 'tandon_ball_fl_step', 'beam_pid', 'disk_pid',
+            'shaft_pid', 'zero_bias_pid', 'ball_pid']
+
+
+def test_every_required_scenario_exists_and_validates():
+    names = [n for n, _ in list_scenarios()]
+    for name in REQUIRED:
+        assert name in names
+        scenario = Scenario.load(name).validate()
+        assert scenario.description
+
+
+def _float_fields(cls):
+    return {f.name for f in dataclasses.fields(cls)
+            if isinstance(f.default, float) and not isinstance(f.default, bool)}
+
+
+@pytest.mark.parametrize('path', sorted(scenario_dir().glob('*.yaml')), ids=lambda p: p.stem)
+def test_scenario_floats_are_written_as_floats(path):
+    """rclpy never accepts an int for a double parameter: ``1`` must be ``1.0`` in YAML."""
+    data = yaml.safe_load(path.read_text())
+    scenario = Scenario.load(path)
+    plant = PLANTS[scenario.model()]
+    floats = {'plant': _float_fields(PlantParams) | {'rate_hz', 'run_duration'},
+              'flux_estimator': _float_fields(EstimatorParams),
+              'controller': _float_fields(ControllerParams),
+              'disturbance': _float_fields(DisturbanceParams)}
+    rig_floats = _float_fields(plant.Rig)
+    for node, section in data.items():
+        values = section['ros__parameters']
+        for key, value in values.items():
+            if key == 'rig':
+                for name, v in value.items():
+                    assert name not in rig_floats or isinstance(v, float), (node, name)
+            elif key in LAWS:
+                law_floats = _float_fields(LAWS[key].Gains)
+                for name, v in value.items():
+                    assert name not in law_floats or isinstance(v, float), (node, key, name)
+            elif key in ('rate_hz', 'run_duration'):
+                assert isinstance(value, float), key
+            elif node in floats and key in floats[node]:
+                assert isinstance(value, float), (node, key)
+
+
+def test_out_of_range_and_unknown_parameters_are_refused_with_the_reason():
+    with pytest.raises(ParameterError, match='below the minimum'):
+        PlantParams(v_max=-1.0)
+    with pytest.raises(ParameterError, match='unknown parameter'):
+        PlantParams.from_dict({'vmax': 1.0})
+    with pytest.raises(ParameterError, match='not one of'):
+        EstimatorParams(method='kalman')
+    with pytest.raises(ParameterError, match='not finite'):
+        DisturbanceParams(amplitude=float('nan'))
+    with pytest.raises(ParameterError, match='unknown plant model'):
+        Scenario.load('beam_pid').override(['/**.model:=rotor']).validate()
+
+
+def test_override_typing_follows_ros():
+    assert parse_value('2e-5') == 2e-5
+    assert parse_value('[2e-5]') == [2e-5]
+    assert parse_value('true') is True
+    assert parse_value('3') == 3
+    assert parse_value('pid') == 'pid'
+    scenario = Scenario.load('beam_pid').override(['plant.initial_position:=[2e-5]',
+                                                   'controller.pid.omega:=120.0'])
+    assert scenario.plant_options().initial_position == (2e-5,)
+    assert scenario.controller_params()[1]['pid']['omega'] == 120.0
+    with pytest.raises(ParameterError, match='form node.param'):
+        scenario.override(['initial_position=1'])
