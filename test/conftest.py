@@ -16,7 +16,7 @@ def _run(name, duration, overrides):
 
 @pytest.fixture(scope='session')
 def run_scenario():
-    """``run_scenario(name, duration=None, *overrides)`` -> cached ``Run``."""
+    """Run a scenario (name, duration=None, *overrides), cached per session."""
     def run(name, duration=None, *overrides):
         return _run(name, duration, tuple(overrides))
     return run

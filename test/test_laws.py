@@ -34,9 +34,9 @@ def grid_states(plant, count=25, seed=0):
     for _ in range(count):
         x = x_eq.copy()
         x[:plant.ndof] += rng.uniform(-0.9, 0.9, plant.ndof) * box / plant.ndof
-        x[plant.ndof:2 * plant.ndof] = rng.normal(size=plant.ndof) * scale[plant.ndof:2 * plant.ndof] * 0.01
-        phi0 = x_eq[2 * plant.ndof:]
-        x[2 * plant.ndof:] = np.abs(phi0 + rng.normal(size=plant.ncoil) * scale[2 * plant.ndof:] * 0.2)
+        n = plant.ndof
+        x[n:2 * n] = rng.normal(size=n) * scale[n:2 * n] * 0.01
+        x[2 * n:] = np.abs(x_eq[2 * n:] + rng.normal(size=plant.ncoil) * scale[2 * n:] * 0.2)
         out.append(x)
     return out
 

@@ -35,7 +35,7 @@ def _float_fields(cls):
 
 @pytest.mark.parametrize('path', sorted(scenario_dir().glob('*.yaml')), ids=lambda p: p.stem)
 def test_scenario_floats_are_written_as_floats(path):
-    """rclpy never accepts an int for a double parameter: ``1`` must be ``1.0`` in YAML."""
+    """Write floats as floats: rclpy never accepts an int (``1``) for a double (``1.0``)."""
     data = yaml.safe_load(path.read_text())
     scenario = Scenario.load(path)
     plant = PLANTS[scenario.model()]

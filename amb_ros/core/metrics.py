@@ -151,7 +151,7 @@ def loop_timing(sensor_stamps, sensor_bag, voltage_stamps, voltage_bag):
 
 
 def _match(stamps_a, stamps_b):
-    """Indices into a and b of the common stamps."""
+    """Return the indices into a and b of the common stamps."""
     common, ia, ib = np.intersect1d(stamps_a, stamps_b, return_indices=True)
     return ia, ib
 

@@ -110,11 +110,11 @@ class Scenario:
         return cls(path.stem, data, path, description)
 
     def section(self, node):
-        """The ``ros__parameters`` of a node section (a copy), without shared keys."""
+        """Return a copy of a node section's ``ros__parameters``, without shared keys."""
         return copy.deepcopy((self.data.get(node) or {}).get('ros__parameters', {}))
 
     def shared(self):
-        """The shared ``/**`` parameters."""
+        """Return the shared ``/**`` parameters."""
         return copy.deepcopy((self.data.get('/**') or {}).get('ros__parameters', {}))
 
     def params(self, node):
@@ -166,14 +166,14 @@ class Scenario:
         return rate
 
     def timing(self):
-        """Timing mode of the network (``lockstep`` or ``realtime``)."""
+        """Return the timing mode of the network (``lockstep`` or ``realtime``)."""
         timing = self.params('plant').get('timing', 'lockstep')
         if timing not in TIMINGS:
             raise ParameterError(f'timing {timing!r} is not one of {", ".join(TIMINGS)}')
         return timing
 
     def duration(self):
-        """Default run length [s]."""
+        """Return the default run length [s]."""
         return float(self.shared().get('run_duration', 1.0))
 
     def rig(self, node='plant'):
@@ -202,7 +202,7 @@ class Scenario:
         return DisturbanceParams.from_dict(values)
 
     def recorder_params(self):
-        """Recorder settings (storage, topics)."""
+        """Return the recorder settings (storage, topics)."""
         return {k: v for k, v in self.params('recorder').items() if k not in SHARED}
 
     def validate(self):

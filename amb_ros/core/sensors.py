@@ -1,4 +1,4 @@
-"""Sensor model of the plant: gap, gap-rate and current sensors with seeded noise and resolution."""
+"""Sensor model of the plant: gap, gap-rate and current sensors, seeded noise, resolution."""
 
 import numpy as np
 

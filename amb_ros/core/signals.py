@@ -80,7 +80,7 @@ class Reference:
 
     @classmethod
     def hold(cls, position):
-        """A constant reference at ``position``."""
+        """Build a constant reference at ``position``."""
         position = np.asarray(position, dtype=float)
         zero = np.zeros_like(position)
         return cls(position, zero, zero.copy(), zero.copy())

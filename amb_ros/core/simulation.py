@@ -75,9 +75,7 @@ class Loop:
         self.last_voltage = None
 
     def step(self):
-        """
-        Run one sample; return the record of it as a dict of arrays and scalars.
-        """
+        """Run one sample; return its record as a dict of arrays and scalars."""
         runner = self.runner
         t = runner.stamp_ns * 1e-9
         runner.injection = self.disturbance.injection(t)

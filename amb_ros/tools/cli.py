@@ -160,7 +160,7 @@ def cmd_param(args):
 
 
 def build_parser():
-    """The argument parser of ``amb``."""
+    """Build the argument parser of ``amb``."""
     parser = argparse.ArgumentParser(prog='amb', description='amb_ros tools')
     sub = parser.add_subparsers(dest='command', required=True)
 

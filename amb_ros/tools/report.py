@@ -101,8 +101,8 @@ def overview(data, out_path, title=None):
     ax = axes[2, 1]
     if voltage is not None and len(voltage):
         answer = dict(zip(voltage.stamp_ns.tolist(), voltage.bag_ns.tolist()))
-        lat = [(answer[s] - b) * 1e-3 for s, b in zip(sensors.stamp_ns.tolist(),
-                                                       sensors.bag_ns.tolist()) if s in answer]
+        pairs = zip(sensors.stamp_ns.tolist(), sensors.bag_ns.tolist())
+        lat = [(answer[s] - b) * 1e-3 for s, b in pairs if s in answer]
         if lat and np.ptp(lat) > 0:
             ax.hist(lat, bins=60)
         else:

@@ -64,7 +64,7 @@ class BagData:
     storage: str = ''
 
     def joint(self, topic):
-        """The JointSeries of ``topic`` (relative or absolute name) or None."""
+        """Return the JointSeries of ``topic`` (relative or absolute name) or None."""
         return self.joints.get(T.bag_topic(topic))
 
 

@@ -21,7 +21,7 @@ BAG_VERSION = 9  # rosbag2 metadata version of Jazzy
 
 
 def typestore():
-    """The Jazzy type store (pinned: ``Stores.LATEST`` is a newer distribution)."""
+    """Return the Jazzy store of message types (``Stores.LATEST`` is a newer distribution)."""
     return get_typestore(Stores.ROS2_JAZZY)
 
 
@@ -74,6 +74,10 @@ def diagnostics_message(store, stamp_ns, statuses):
 
     Parameters
     ----------
+    store : Typestore
+        The Jazzy type store.
+    stamp_ns : int
+        Header stamp [ns].
     statuses : list of (str, int, str, dict)
         ``(name, level, message, values)`` per node.
 

@@ -104,7 +104,7 @@ class _ZeroBiasClf(Law):
         return sigma, np.sign(sigma) * np.sqrt(abs(sigma))
 
     def lyapunov(self, x1, x2, x3):
-        """The clf V of (18)."""
+        """Evaluate the clf V of (18)."""
         g = self.gains
         p = g.p
         sigma, u0 = self.sigma_u0(x1, x2)

@@ -56,7 +56,9 @@ def zoh_discretize(a, b, dt):
     Parameters
     ----------
     a : ndarray, shape (n, n)
+        Continuous state matrix.
     b : ndarray, shape (n, m)
+        Continuous input matrix.
     dt : float
         Sample period [s].
 
@@ -146,6 +148,8 @@ def solve_duty(coeffs, target, iterations=12):
         From ``mean_force_cubic``.
     target : ndarray, shape (k,)
         Required mean forces [N].
+    iterations : int
+        Safeguarded Newton steps (quadratic convergence; 12 reach machine precision).
 
     Returns
     -------
@@ -216,7 +220,7 @@ class DigitalInversion(Law):
                 np.linalg.eigvals(self.f_rot - self.g_rot @ self.k_rotation))
 
     def coil_forces(self, q, qd, ref):
-        """Required mean force of every coil [N], shape (8,), and the pair forces U."""
+        """Return the mean force required of every coil [N], shape (8,), and the pair forces U."""
         rig = self.plant.rig
         self.update_speed(self.plant.rotor_speed)
         e = q - ref.position

@@ -50,7 +50,7 @@ class ExplicitFl(Law):
         self.c, self.m, self.g, self.R = rig.c, rig.mass, rig.gravity, rig.resistance
 
     def coordinates(self, x1, x2, x3):
-        """Linearizing coordinates (10), ``(w1, w2, w3)``."""
+        """Return the linearizing coordinates ``(w1, w2, w3)`` of (10)."""
         return x1, x2, self.g - self.c / self.m * (x3 / x1) ** 2
 
     def compute(self, t, meas, flux, ref):

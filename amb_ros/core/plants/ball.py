@@ -76,7 +76,7 @@ class Ball(Plant):
         return self.rig.c * (i / g) ** 2
 
     def wrench_to_generalized(self, force, torque):
-        """A force along +x (downwards) on the ball."""
+        """Map a force along +x (downwards) onto the ball."""
         return np.array([float(force[0])])
 
     def state_scale(self):

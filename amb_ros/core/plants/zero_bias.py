@@ -57,5 +57,5 @@ class ZeroBias(Plant):
         return np.array([float(force[0])])
 
     def equilibrium(self):
-        """The origin ``(x, x', Phi) = 0`` (zero bias)."""
+        """Return the origin ``(x, x', Phi) = 0`` (zero bias)."""
         return np.zeros(self.nx), np.zeros(2)
