@@ -43,6 +43,13 @@ class PlantRunner:
             raise ValueError('the chopper amplifier needs the supply voltage v_max > 0')
         self.injection = np.zeros(plant.ndof)
 
+    def set_options(self, options):
+        """Apply new realism options (validated ``PlantParams``) from the next sample on."""
+        self.options = options
+        self.plant.options = options
+        self.plant.b_sat = float(options.b_sat)
+        self.sensors.options = options
+
     @property
     def stamp_ns(self):
         """Stamp of the present sample k [ns]."""

@@ -19,7 +19,7 @@ from .cdr import decode_joint_state
 from .writer import typestore
 
 
-class BagError(Exception):
+class BagError(ValueError):
     """A bag that cannot be read, with a one-line reason."""
 
 

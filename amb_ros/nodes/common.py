@@ -1,0 +1,307 @@
+"""
+What every node shares: parameters from the core's dataclasses, message <-> array conversions,
+diagnostics, QoS and the Jazzy ``main()`` idiom.
+
+No physics or control math lives here or in any node; they gather, call the core, publish.
+"""
+
+import os
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from ..core.params import ParameterError
+from ..core.scenario import TIMINGS
+
+#: Loop topics: reliable, keep-last 100 (a lockstep loop never has more than one in flight;
+#: realtime keeps up to 100 ms at 1 kHz for the recorder).
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+          float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+
+
+def descriptor(name, default, meta):
+    """
+    ROS parameter descriptor of one dataclass field (unit in the description, range, type).
+
+    Parameters
+    ----------
+    name : str
+        Parameter name.
+    default : object
+        Field default (its type sets the parameter type).
+    meta : dict
+        Field metadata from ``Params.specs``.
+
+    """
+    text = meta.get('description', '')
+    if meta.get('unit'):
+        text += f' [{meta["unit"]}]'
+    if meta.get('choices'):
+        text += f' (one of: {", ".join(meta["choices"])})'
+    desc = ParameterDescriptor(name=name, description=text,
+                               read_only=bool(meta.get('read_only')))
+    if isinstance(default, tuple):
+        desc.type = (ParameterType.PARAMETER_STRING_ARRAY if meta.get('items') is str
+                     else ParameterType.PARAMETER_DOUBLE_ARRAY)
+    else:
+        desc.type = _TYPES[type(default)]
+    low, high = meta.get('low'), meta.get('high')
+    if low is not None and high is not None and not isinstance(default, (tuple, bool)):
+        if isinstance(default, int):
+            desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
+        elif isinstance(default, float):
+            desc.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                            to_value=float(high), step=0.0)]
+    return desc
+
+
+def declare_params(node, cls, prefix='', read_only=False):
+    """
+    Declare every field of a Params class as a ROS parameter; return the values as a dict.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node.
+    cls : type
+        A ``Params`` subclass.
+    prefix : str
+        Name prefix (``'rig.'``, ``'pid.'``).
+    read_only : bool
+        Force every field read-only (structural groups such as the rig).
+
+    """
+    values = {}
+    for name, default, meta in cls.specs():
+        if read_only:
+            meta = dict(meta, read_only=True)
+        desc = descriptor(prefix + name, default, meta)
+        if isinstance(default, tuple) and not default:
+            # rclpy infers BYTE_ARRAY from an empty list: declare by type, then set [].
+            kind = (Parameter.Type.STRING_ARRAY if meta.get('items') is str
+                    else Parameter.Type.DOUBLE_ARRAY)
+            node.declare_parameter(prefix + name, kind, desc)
+            try:
+                value = node.get_parameter(prefix + name).value
+            except ParameterUninitializedException:
+                node.set_parameters([Parameter(prefix + name, kind, [])])
+                value = []
+            values[name] = list(value)
+            continue
+        value = list(default) if isinstance(default, tuple) else default
+        param = node.declare_parameter(prefix + name, value, desc)
+        values[name] = list(param.value) if isinstance(default, tuple) else param.value
+    return values
+
+
+def declare_structural(node, with_timing=True):
+    """Declare ``model``, ``rate_hz`` (and ``timing``) read-only; return their values."""
+    model = node.declare_parameter('model', 'beam', ParameterDescriptor(
+        description='rig model (beam, disk, shaft, zero_bias, ball)', read_only=True)).value
+    rate = node.declare_parameter('rate_hz', 10000.0, ParameterDescriptor(
+        description='control rate [Hz]', read_only=True,
+        floating_point_range=[FloatingPointRange(from_value=1.0, to_value=1e6)])).value
+    timing = 'lockstep'
+    if with_timing:
+        timing = node.declare_parameter('timing', 'lockstep', ParameterDescriptor(
+            description='timing mode (realtime or lockstep)', read_only=True)).value
+        if timing not in TIMINGS:
+            raise ParameterError(f'timing {timing!r} is not one of {", ".join(TIMINGS)}')
+    return model, float(rate), timing
+
+
+def group_changes(params, prefix):
+    """Split ``rclpy.Parameter`` changes of ``prefix.name`` into a plain dict."""
+    return {p.name[len(prefix):]: _plain(p.value) for p in params if p.name.startswith(prefix)}
+
+
+def _plain(value):
+    if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+        return list(value)
+    return value
+
+
+def stamp_ns(msg):
+    """``header.stamp`` of a message in [ns]."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def set_stamp(msg, ns):
+    """Set ``header.stamp`` from [ns]."""
+    msg.header.stamp.sec = int(ns // 1_000_000_000)
+    msg.header.stamp.nanosec = int(ns % 1_000_000_000)
+
+
+def joint_state(ns, names, position=(), velocity=(), effort=(), frame_id=''):
+    """Build a stamped JointState from arrays."""
+    msg = JointState()
+    set_stamp(msg, ns)
+    msg.header.frame_id = frame_id
+    msg.name = list(names)
+    msg.position = [float(v) for v in position]
+    msg.velocity = [float(v) for v in velocity]
+    msg.effort = [float(v) for v in effort]
+    return msg
+
+
+class BadMessage(ValueError):
+    """A message that is rejected (wrong names or length, non-finite, out of range)."""
+
+
+def read_joint(msg, names, fields, bounds=None):
+    """
+    Validate a JointState against the expected names and return the requested arrays.
+
+    Parameters
+    ----------
+    msg : JointState
+        Incoming message.
+    names : sequence of str
+        Expected joint names, in order.
+    fields : sequence of str
+        Fields to return (``position``, ``velocity``, ``effort``); each must have one value per
+        name.
+    bounds : dict of str to (float, float), optional
+        Physical bounds per field.
+
+    Raises
+    ------
+    BadMessage
+        With the reason.
+
+    """
+    if list(msg.name) != list(names):
+        raise BadMessage(f'names {list(msg.name)} != {list(names)}')
+    out = []
+    for field in fields:
+        values = np.asarray(getattr(msg, field), dtype=float)
+        if values.size != len(names):
+            raise BadMessage(f'{field} has {values.size} values, expected {len(names)}')
+        if not np.all(np.isfinite(values)):
+            raise BadMessage(f'{field} is not finite')
+        if bounds and field in bounds:
+            low, high = bounds[field]
+            if np.any(values < low) or np.any(values > high):
+                raise BadMessage(f'{field} outside [{low:g}, {high:g}]')
+        out.append(values)
+    return out
+
+
+class Diagnostics:
+    """
+    Publish one node's ``/diagnostics`` status at 1 Hz.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node.
+    values : callable
+        Returns ``(level, message, dict of key -> value)``.
+
+    """
+
+    def __init__(self, node, values):
+        self.node = node
+        self.values = values
+        self.pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.timer = node.create_timer(1.0, self.publish)
+
+    def publish(self):
+        """Publish the present status."""
+        level, message, values = self.values()
+        status = DiagnosticStatus(level=bytes([level]), name=self.node.get_fully_qualified_name(),
+                                  message=message, hardware_id='amb_ros',
+                                  values=[KeyValue(key=k, value=str(v))
+                                          for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self.pub.publish(msg)
+
+
+class RateMeter:
+    """Measured loop rate over the last diagnostics period [Hz]."""
+
+    def __init__(self):
+        self.count = 0
+        self.since = time.monotonic()
+
+    def tick(self):
+        """Count one loop iteration."""
+        self.count += 1
+
+    def rate(self):
+        """Return the rate since the last call and restart."""
+        now = time.monotonic()
+        rate = self.count / max(now - self.since, 1e-9)
+        self.count, self.since = 0, now
+        return rate
+
+
+def make_executor():
+    """
+    The executor chosen by measurement (``amb bench``): the EventsExecutor.
+
+    ``AMB_EXECUTOR=single`` selects the SingleThreadedExecutor instead.
+    """
+    if os.environ.get('AMB_EXECUTOR', 'events') == 'single':
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor()
+
+
+def run_node(factory, args=None):
+    """
+    The Jazzy ``main()`` idiom with a finite spin timeout (the EventsExecutor trap).
+
+    Parameters
+    ----------
+    factory : callable
+        Builds the node (after ``rclpy.init``).
+    args : list of str, optional
+        Command-line arguments (``--ros-args ...``).
+
+    Returns
+    -------
+    int
+        Exit code: 0, or 1 when the node stopped on an error it reported.
+
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        executor = make_executor()
+        executor.add_node(node)
+        while rclpy.ok() and not getattr(node, 'finished', False):
+            executor.spin_once(timeout_sec=0.05)
+        code = getattr(node, 'exit_code', 0)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ParameterError, ValueError) as err:  # bad parameters or bag: one line, no trace
+        print(f'{factory.__name__}: error: {err}', flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

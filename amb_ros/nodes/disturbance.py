@@ -1,0 +1,105 @@
+"""
+``disturbance`` node: force/torque on ``disturbance`` and sensor-side excitation on
+``sensor_injection``, every setting changeable at runtime.
+
+lockstep: it answers each ``/clock`` tick of the plant with the wrench and injection of that
+sample time. realtime: a wall timer at ``rate_hz`` publishes them stamped with the present
+time, measured from the first tick.
+"""
+
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from .common import (LOOP_QOS, Diagnostics, declare_params, declare_structural, group_changes,
+                     joint_state, run_node, set_stamp)
+from ..core.disturbances import DisturbanceGenerator, DisturbanceParams
+from ..core.params import ParameterError
+from ..core.plants import PLANTS
+
+
+class DisturbanceNode(Node):
+    """The disturbance injection node."""
+
+    def __init__(self):
+        super().__init__('disturbance')
+        model, rate, self.timing = declare_structural(self)
+        if model not in PLANTS:
+            raise ParameterError(f'unknown model {model!r}; valid: {", ".join(PLANTS)}')
+        self.dofs = PLANTS[model].DOFS
+        params = DisturbanceParams.from_dict(declare_params(self, DisturbanceParams))
+        self.period_ns = int(round(1e9 / rate))
+        self.generator = DisturbanceGenerator(params, self.period_ns * 1e-9, len(self.dofs))
+        self.frame = model
+        self.pending = None
+        self.published = 0
+        self.last = None
+        self.start_ns = None
+        self.pub_wrench = self.create_publisher(WrenchStamped, 'disturbance', LOOP_QOS)
+        self.pub_injection = self.create_publisher(JointState, 'sensor_injection', LOOP_QOS)
+        self.add_on_set_parameters_callback(self.on_set)
+        Diagnostics(self, self.status)
+        if self.timing == 'lockstep':
+            self.create_subscription(Clock, '/clock', self.on_clock, LOOP_QOS)
+        else:
+            self.create_timer(self.period_ns * 1e-9, self.on_timer)
+
+    def on_set(self, params):
+        try:
+            new = self.generator.params.replace(**group_changes(params, ''))
+            DisturbanceGenerator(new, self.generator.dt, len(self.dofs))
+        except (ParameterError, TypeError, ValueError) as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        self.pending = new
+        return SetParametersResult(successful=True)
+
+    def on_clock(self, msg):
+        stamp = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        if self.last is not None and stamp <= self.last[0]:
+            if stamp == self.last[0]:  # a resend: the same answer (the noise must not advance)
+                self.pub_injection.publish(self.last[2])
+                self.pub_wrench.publish(self.last[1])
+            return
+        self.publish(stamp, None)
+
+    def on_timer(self):
+        now = self.get_clock().now().nanoseconds
+        if self.start_ns is None:
+            self.start_ns = now
+        self.publish(now, (now - self.start_ns) * 1e-9)
+
+    def publish(self, stamp, t):
+        """Publish the wrench and injection at time ``t`` [s] (the stamp time if None)."""
+        if self.pending is not None:
+            self.generator.configure(self.pending)
+            self.pending = None
+        t = stamp * 1e-9 if t is None else t
+        injected = self.generator.injection(t)  # before the wrench, as amb sim does
+        force, torque = self.generator.wrench(t)
+        msg = WrenchStamped()
+        set_stamp(msg, stamp)
+        msg.header.frame_id = self.frame
+        w = msg.wrench
+        w.force.x, w.force.y, w.force.z = (float(v) for v in force)
+        w.torque.x, w.torque.y, w.torque.z = (float(v) for v in torque)
+        injection = joint_state(stamp, self.dofs, injected, frame_id=self.frame)
+        self.last = (stamp, msg, injection)
+        self.pub_injection.publish(injection)
+        self.pub_wrench.publish(msg)
+        self.published += 1
+
+    def status(self):
+        p = self.generator.params
+        return 0, 'ok', {'kind': p.kind, 'channel': p.channel, 'amplitude': p.amplitude,
+                         'published': self.published}
+
+
+def main(args=None):
+    """Run the disturbance node."""
+    return run_node(DisturbanceNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,125 @@
+"""
+``flux_estimator`` node: ``sensors`` in, ``flux`` out (same stamp), method changeable at runtime.
+
+It propagates with the voltage of the previous sample; in lockstep it holds sensor sample k
+until the voltage stamped k-1 has arrived, so the result does not depend on message order.
+"""
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from .common import (LOOP_QOS, BadMessage, Diagnostics, RateMeter, declare_params,
+                     declare_structural, group_changes, joint_state, read_joint, run_node,
+                     stamp_ns)
+from ..core.estimators import EstimatorParams, FluxEstimator
+from ..core.params import ParameterError
+from ..core.plants import PLANTS, make_plant
+from ..core.signals import Measurement
+
+
+class FluxEstimatorNode(Node):
+    """The flux estimator node."""
+
+    def __init__(self):
+        super().__init__('flux_estimator')
+        model, rate, self.timing = declare_structural(self)
+        params = EstimatorParams.from_dict(declare_params(self, EstimatorParams))
+        if model not in PLANTS:
+            raise ParameterError(f'unknown model {model!r}; valid: {", ".join(PLANTS)}')
+        rig = declare_params(self, PLANTS[model].Rig, 'rig.', read_only=True)
+        self.plant = make_plant(model, rig)
+        self.period_ns = int(round(1e9 / rate))
+        self.estimator = FluxEstimator(self.plant, params, self.period_ns * 1e-9)
+        self.pending = None
+        self.voltages = {}        # stamp -> voltage, the last few
+        self.held = None          # lockstep: sensors waiting for the voltage of k-1
+        self.last = None          # (stamp, flux message) of the last estimate
+        self.first = None
+        self.counts = {'rejected': 0, 'estimates': 0}
+        self.residual = 0.0
+        self.rate = RateMeter()
+        self.pub = self.create_publisher(JointState, 'flux', LOOP_QOS)
+        self.create_subscription(JointState, 'sensors', self.on_sensors, LOOP_QOS)
+        self.create_subscription(JointState, 'voltage', self.on_voltage, LOOP_QOS)
+        self.add_on_set_parameters_callback(self.on_set)
+        Diagnostics(self, self.status)
+
+    def on_set(self, params):
+        changes = group_changes(params, '')
+        try:
+            new = self.estimator.params.replace(**changes)
+        except (ParameterError, TypeError) as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        self.pending = new
+        return SetParametersResult(successful=True)
+
+    def on_voltage(self, msg):
+        try:
+            (v,) = read_joint(msg, self.plant.COILS, ('effort',))
+        except BadMessage:
+            self.counts['rejected'] += 1
+            return
+        stamp = stamp_ns(msg)
+        self.voltages[stamp] = v
+        if len(self.voltages) > 64:
+            self.voltages.pop(min(self.voltages))
+        if self.held is not None and stamp == self.held.stamp_ns - self.period_ns:
+            meas, self.held = self.held, None
+            self.estimate(meas)
+
+    def on_sensors(self, msg):
+        try:
+            gaps, rates, currents = read_joint(msg, self.plant.COILS,
+                                               ('position', 'velocity', 'effort'),
+                                               {'position': (0.0, 1.0)})
+        except BadMessage as err:
+            self.counts['rejected'] += 1
+            self.get_logger().warn(f'sensors rejected: {err}', throttle_duration_sec=1.0)
+            return
+        meas = Measurement(stamp_ns(msg), gaps, rates, currents)
+        if self.last is not None and meas.stamp_ns <= self.last[0]:
+            if meas.stamp_ns == self.last[0]:  # a resend: answer the same again
+                self.pub.publish(self.last[1])
+            return
+        if self.first is None:
+            self.first = meas.stamp_ns
+        previous = meas.stamp_ns - self.period_ns
+        if (self.timing == 'lockstep' and meas.stamp_ns != self.first
+                and previous not in self.voltages):
+            self.held = meas
+            return
+        self.estimate(meas)
+
+    def estimate(self, meas):
+        if self.pending is not None:
+            self.estimator.configure(self.pending)
+            self.pending = None
+        previous = meas.stamp_ns - self.period_ns
+        if self.timing == 'lockstep':
+            v_prev = self.voltages.get(previous)
+        else:  # realtime: the latest voltage is the one held by the plant
+            v_prev = self.voltages[max(self.voltages)] if self.voltages else None
+        est = self.estimator.update(meas, v_prev)
+        alg = self.plant.flux_from_current(meas.gaps, meas.currents)
+        self.residual = float(abs(est.flux - alg).max())
+        msg = joint_state(meas.stamp_ns, self.plant.COILS, est.flux, (), est.force,
+                          self.plant.NAME)
+        self.last = (meas.stamp_ns, msg)
+        self.pub.publish(msg)
+        self.counts['estimates'] += 1
+        self.rate.tick()
+
+    def status(self):
+        values = dict(self.counts, loop_rate_hz=round(self.rate.rate(), 1),
+                      method=self.estimator.params.method, residual_wb=f'{self.residual:.3e}')
+        return 0, 'ok', values
+
+
+def main(args=None):
+    """Run the flux estimator node."""
+    return run_node(FluxEstimatorNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,104 @@
+"""
+``player`` node: plays a rosbag2 bag back onto its topics with the recorded timing.
+
+Raw bytes are published (no decode on the hot path). Parameters: ``bag``, ``rate`` (speed
+factor), ``loop``, ``topics`` (subset), ``start_offset`` [s], ``duration`` [s] (0 = to the
+end), ``publish_clock`` and ``paused`` (pause/resume at runtime).
+"""
+
+import time
+
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from .common import LOOP_QOS, run_node
+from .recorder import message_class
+from ..core.bag.reader import BagError
+from ..core.params import ParameterError
+
+
+class PlayerNode(Node):
+    """The bag player node."""
+
+    def __init__(self):
+        super().__init__('player')
+        from rosbags.rosbag2 import Reader
+
+        def p(name, value, text, read_only=True):
+            return self.declare_parameter(name, value, ParameterDescriptor(
+                description=text, read_only=read_only)).value
+
+        path = p('bag', '', 'bag folder to play')
+        self.rate = p('rate', 1.0, 'speed factor', False)
+        self.loop = p('loop', False, 'start again at the end', False)
+        topics = [t for t in p('topics', [''], 'topics to play (empty: all)') if t]
+        offset = p('start_offset', 0.0, 'skip this much of the bag [s]')
+        duration = p('duration', 0.0, 'play this long [s] (0 = to the end)')
+        self.clock = p('publish_clock', False, 'publish /clock from the bag time')
+        self.paused = p('paused', False, 'pause playback', False)
+        if not path:
+            raise ParameterError('parameter bag is required')
+        try:
+            reader = Reader(path)
+            reader.open()
+        except Exception as err:
+            raise BagError(f'{path}: cannot open the bag ({err})') from None
+        conns = [c for c in reader.connections if not topics or c.topic in topics]
+        missing = set(topics) - {c.topic for c in conns}
+        if missing:
+            raise ParameterError(f'topic(s) not in the bag: {", ".join(sorted(missing))}')
+        start = reader.start_time + int(offset * 1e9)
+        stop = start + int(duration * 1e9) if duration > 0 else None
+        self.messages = [(stamp, conn.topic, bytes(data))
+                         for conn, stamp, data in reader.messages(connections=conns)
+                         if stamp >= start and (stop is None or stamp < stop)]
+        reader.close()
+        self.pubs = {c.topic: self.create_publisher(message_class(c.msgtype), c.topic, LOOP_QOS)
+                     for c in conns}
+        self.pub_clock = self.create_publisher(Clock, '/clock', LOOP_QOS) if self.clock else None
+        self.index = 0
+        self.origin = None
+        self.finished = not self.messages
+        self.add_on_set_parameters_callback(self.on_set)
+        self.create_timer(0.0005, self.tick)
+
+    def on_set(self, params):
+        for param in params:
+            if param.name == 'rate' and param.value <= 0.0:
+                return SetParametersResult(successful=False, reason='rate must be > 0')
+        for param in params:
+            if param.name in ('rate', 'paused', 'loop'):
+                setattr(self, param.name, param.value)
+                self.origin = None  # re-anchor the timing at the next message
+        return SetParametersResult(successful=True)
+
+    def tick(self):
+        if self.paused or self.finished:
+            return
+        while self.index < len(self.messages):
+            stamp, topic, data = self.messages[self.index]
+            if self.origin is None:
+                self.origin = (time.monotonic_ns(), stamp)
+            due = self.origin[0] + (stamp - self.origin[1]) / self.rate
+            if time.monotonic_ns() < due:
+                return
+            if self.pub_clock is not None:
+                msg = Clock()
+                msg.clock.sec, msg.clock.nanosec = stamp // 10**9, stamp % 10**9
+                self.pub_clock.publish(msg)
+            self.pubs[topic].publish(data)
+            self.index += 1
+        if self.loop:
+            self.index, self.origin = 0, None
+        else:
+            self.finished = True
+
+
+def main(args=None):
+    """Run the player node."""
+    return run_node(PlayerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

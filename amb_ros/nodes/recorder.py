@@ -1,0 +1,121 @@
+"""
+``recorder`` node: raw (serialized) subscriptions written straight into a rosbag2 bag.
+
+The bytes go to rosbags' Writer as they arrive (no decode), with the message definitions of
+the Jazzy type store, so the bag opens in ``ros2 bag info/play``, Foxglove and PlotJuggler.
+``topics`` empty records the loop topics plus ``/parameter_events``, ``/diagnostics`` and
+``/clock``; ``['*']`` records every topic discovered while it runs. mcap by default (flushed
+as it goes), sqlite3 on request (committed at close). The bag is finalized on SIGINT and
+SIGTERM. Bag time is the receive time (system clock) of each message.
+"""
+
+import importlib
+import time
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from .common import LATCHED_QOS, LOOP_QOS, Diagnostics, run_node
+from ..core.bag import topics as T
+from ..core.bag.writer import open_writer, typestore
+
+EXTRA = {'/parameter_events': T.PARAMETER_EVENT, '/clock': T.CLOCK}
+
+
+def message_class(msgtype):
+    """Import the rclpy class of ``pkg/msg/Name``."""
+    package, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+class RecorderNode(Node):
+    """The bag recorder node."""
+
+    def __init__(self):
+        super().__init__('recorder')
+        self.path = self.declare_parameter('path', f'runs/bag_{time.strftime("%Y%m%d-%H%M%S")}',
+                                           ParameterDescriptor(description='bag folder to '
+                                                               'create', read_only=True)).value
+        storage = self.declare_parameter('storage', 'mcap', ParameterDescriptor(
+            description='storage plugin (mcap or sqlite3)', read_only=True)).value
+        topics = self.declare_parameter('topics', [''], ParameterDescriptor(
+            description="topics to record (empty: loop topics; '*': all)",
+            read_only=True)).value
+        topics = [t for t in topics if t]
+        self.store = typestore()
+        self.writer = open_writer(self.path, storage)
+        self.connections = {}
+        self.counts = {}
+        self.every = topics == ['*']
+        wanted = {}
+        if not topics or self.every:
+            wanted = {T.bag_topic(t): ty for t, ty in T.LOOP_TOPICS.items()}
+            wanted.update(EXTRA)
+        else:
+            known = dict({T.bag_topic(t): ty for t, ty in T.LOOP_TOPICS.items()}, **EXTRA)
+            for topic in topics:
+                name = self.resolve_topic_name(topic)
+                wanted[name] = known.get(name)
+        for topic, msgtype in wanted.items():
+            if msgtype:
+                self.subscribe(topic, msgtype)
+        self.pending = {t for t, ty in wanted.items() if not ty}
+        if self.every or self.pending:
+            self.create_timer(0.5, self.discover)
+        Diagnostics(self, self.status)
+
+    def subscribe(self, topic, msgtype):
+        """Open a raw subscription and its bag connection."""
+        if topic in self.connections:
+            return
+        conn = self.writer.add_connection(topic, msgtype, typestore=self.store)
+        self.connections[topic] = conn
+        self.counts[topic] = 0
+        if topic == '/parameter_events':
+            qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        elif topic == T.bag_topic(T.ACTIVE_LAW):
+            qos = LATCHED_QOS
+        elif topic == '/clock':
+            qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE)
+        else:
+            qos = LOOP_QOS
+
+        def write(data, conn=conn, topic=topic):
+            self.writer.write(conn, time.time_ns(), data)
+            self.counts[topic] += 1
+
+        self.create_subscription(message_class(msgtype), topic, write, qos, raw=True)
+
+    def discover(self):
+        """Subscribe to topics that appeared (``'*'``) or whose type is now known."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.connections or not types:
+                continue
+            if self.every or topic in self.pending:
+                if types[0] in self.store.types:
+                    self.subscribe(topic, types[0])
+                    self.pending.discard(topic)
+
+    def status(self):
+        total = sum(self.counts.values())
+        return 0, 'recording', {'path': self.path, 'messages': total,
+                                'topics': len(self.connections)}
+
+    def close(self):
+        """Finalize the bag (metadata written); called on shutdown."""
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+            print(f'recorder: bag {self.path} closed ({sum(self.counts.values())} messages)',
+                  flush=True)
+
+
+def main(args=None):
+    """Run the recorder node."""
+    return run_node(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
