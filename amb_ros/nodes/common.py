@@ -1,6 +1,7 @@
 """
-What every node shares: parameters from the core's dataclasses, message <-> array conversions,
-diagnostics, QoS and the Jazzy ``main()`` idiom.
+What every node shares: parameters, message conversions, diagnostics, QoS, ``main()``.
+
+Parameters come from the core's dataclasses; ``main()`` is the Jazzy idiom.
 
 No physics or control math lives here or in any node; they gather, call the core, publish.
 """
@@ -255,7 +256,7 @@ class RateMeter:
 
 def make_executor():
     """
-    The executor chosen by measurement (``amb bench``): the EventsExecutor.
+    Build the executor chosen by measurement (``amb bench``): the EventsExecutor.
 
     ``AMB_EXECUTOR=single`` selects the SingleThreadedExecutor instead.
     """
@@ -267,7 +268,7 @@ def make_executor():
 
 def run_node(factory, args=None):
     """
-    The Jazzy ``main()`` idiom with a finite spin timeout (the EventsExecutor trap).
+    Spin a node with the Jazzy ``main()`` idiom and a finite timeout (EventsExecutor trap).
 
     Parameters
     ----------

@@ -1,6 +1,7 @@
 """
-``disturbance`` node: force/torque on ``disturbance`` and sensor-side excitation on
-``sensor_injection``, every setting changeable at runtime.
+``disturbance`` node: force/torque injection and sensor-side excitation.
+
+It publishes ``disturbance`` and ``sensor_injection``; every setting changes at runtime.
 
 lockstep: it answers each ``/clock`` tick of the plant with the wrench and injection of that
 sample time. realtime: a wall timer at ``rate_hz`` publishes them stamped with the present

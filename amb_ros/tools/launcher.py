@@ -116,6 +116,12 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
         Run length [s] (lockstep: the plant stops after it).
     bag : Path
         Bag folder for the recorder.
+    storage : str
+        ``mcap`` or ``sqlite3``.
+    domain : int, optional
+        ROS_DOMAIN_ID (default: a random one in 100..200).
+    log_dir : Path, optional
+        Folder of the node logs (default: a new temporary folder).
 
     """
     env = isolated_env(domain)
