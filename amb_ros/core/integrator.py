@@ -47,14 +47,22 @@ class ZohStepper:
     dt : float
         Sample period [s].
     substeps : int
-        RK4 steps per sample.
+        Least RK4 steps per sample; more are taken when the coil dynamics are stiff
+        (``dt R / L_min > 2``, see ``Plant.electrical_rate``), since explicit RK4 is stable
+        only up to ``h |lambda| ~ 2.8``.
 
     """
 
-    def __init__(self, plant, dt, substeps=4):
+    def __init__(self, plant, dt, substeps=1):
         self.plant = plant
         self.dt = float(dt)
         self.substeps = max(1, int(substeps))
+        self.refresh()
+
+    def refresh(self):
+        """Recompute the sub-step count (after a change of the plant's saturation)."""
+        stiff = int(np.ceil(self.dt * self.plant.electrical_rate() / 2.0))
+        self.steps = max(self.substeps, stiff)
 
     def step(self, t, x, segments, d):
         """
@@ -88,7 +96,7 @@ class ZohStepper:
             span = fraction * self.dt
             if span <= 0.0:
                 continue
-            n = max(1, int(round(self.substeps * fraction)))
+            n = max(1, int(round(self.steps * fraction)))
             h = span / n
 
             def rhs(tt, xx, v=v):

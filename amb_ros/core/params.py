@@ -10,6 +10,9 @@ import math
 from typing import Any, Mapping
 
 
+TIMINGS = ('lockstep', 'realtime')  # timing modes of the node network
+
+
 class ParameterError(ValueError):
     """A parameter value that is unknown, of the wrong type or out of range."""
 

@@ -49,6 +49,7 @@ class PlantRunner:
         self.plant.options = options
         self.plant.b_sat = float(options.b_sat)
         self.sensors.options = options
+        self.stepper.refresh()
 
     @property
     def stamp_ns(self):

@@ -19,12 +19,14 @@ from .controller_core import ControllerParams
 from .disturbances import DisturbanceParams
 from .estimators import EstimatorParams
 from .laws import LAWS
-from .params import ParameterError, lookup
+from .params import TIMINGS, ParameterError, lookup
 from .plants import PLANTS, PlantParams
 
 NODES = ('plant', 'flux_estimator', 'controller', 'disturbance', 'recorder')
 SHARED = ('model', 'rate_hz', 'timing', 'run_duration', 'rig')
-TIMINGS = ('lockstep', 'realtime')
+# Parameters of the nodes themselves (ROS plumbing, lockstep protocol), not of the core.
+NODE_ONLY = ('use_sim_time', 'run_steps', 'wait_for_disturbance', 'expected_subscribers',
+             'lockstep_timeout_s', 'voltage_bound')
 
 
 class _Loader(yaml.SafeLoader):
@@ -180,30 +182,28 @@ class Scenario:
         """Rig constant overrides as seen by a node."""
         return dict(self.params(node).get('rig', {}))
 
+    def core_params(self, node):
+        """A node's parameters without the shared and the ROS-only keys."""
+        return {k: v for k, v in self.params(node).items()
+                if k not in SHARED and k not in NODE_ONLY}
+
     def plant_options(self):
         """``PlantParams`` of the plant node."""
-        values = {k: v for k, v in self.params('plant').items() if k not in SHARED}
-        return PlantParams.from_dict(values)
+        return PlantParams.from_dict(self.core_params('plant'))
 
     def estimator_params(self):
         """``EstimatorParams`` of the flux estimator node."""
-        values = {k: v for k, v in self.params('flux_estimator').items() if k not in SHARED}
-        return EstimatorParams.from_dict(values)
+        return EstimatorParams.from_dict(self.core_params('flux_estimator'))
 
     def controller_params(self):
         """``(ControllerParams, gains per law)`` of the controller node."""
-        values = {k: v for k, v in self.params('controller').items() if k not in SHARED}
+        values = self.core_params('controller')
         gains = {k: values.pop(k) for k in list(values) if k in LAWS}
         return ControllerParams.from_dict(values), gains
 
     def disturbance_params(self):
         """``DisturbanceParams`` of the disturbance node."""
-        values = {k: v for k, v in self.params('disturbance').items() if k not in SHARED}
-        return DisturbanceParams.from_dict(values)
-
-    def recorder_params(self):
-        """Return the recorder settings (storage, topics)."""
-        return {k: v for k, v in self.params('recorder').items() if k not in SHARED}
+        return DisturbanceParams.from_dict(self.core_params('disturbance'))
 
     def validate(self):
         """Build every typed view, so a bad file fails before anything runs."""

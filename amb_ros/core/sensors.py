@@ -53,12 +53,12 @@ class SensorModel:
         g, rate, i, _ = self.true_outputs(x)
         if injection is not None:
             g = g + self.plant.J @ injection
-        if o.noise_position > 0.0:
-            g = g + self.rng.normal(0.0, o.noise_position, g.shape)
-        if o.noise_velocity > 0.0:
-            rate = rate + self.rng.normal(0.0, o.noise_velocity, rate.shape)
-        if o.noise_current > 0.0:
-            i = i + self.rng.normal(0.0, o.noise_current, i.shape)
+        if o.noise_position > 0.0 or o.noise_velocity > 0.0 or o.noise_current > 0.0:
+            n = g.size
+            noise = self.rng.standard_normal(3 * n)
+            g = g + o.noise_position * noise[:n]
+            rate = rate + o.noise_velocity * noise[n:2 * n]
+            i = i + o.noise_current * noise[2 * n:]
         if o.quant_position > 0.0:
             g = np.round(g / o.quant_position) * o.quant_position
         if o.quant_current > 0.0:

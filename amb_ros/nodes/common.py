@@ -20,8 +20,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from ..core.params import ParameterError
-from ..core.scenario import TIMINGS
+from ..core.params import TIMINGS, ParameterError
 
 #: Loop topics: reliable, keep-last 100 (a lockstep loop never has more than one in flight;
 #: realtime keeps up to 100 ms at 1 kHz for the recorder).
@@ -154,10 +153,11 @@ def joint_state(ns, names, position=(), velocity=(), effort=(), frame_id=''):
     msg = JointState()
     set_stamp(msg, ns)
     msg.header.frame_id = frame_id
-    msg.name = list(names)
-    msg.position = [float(v) for v in position]
-    msg.velocity = [float(v) for v in velocity]
-    msg.effort = [float(v) for v in effort]
+    msg.name = names if isinstance(names, list) else list(names)
+    for field, values in (('position', position), ('velocity', velocity), ('effort', effort)):
+        if len(values):
+            setattr(msg, field, values.tolist() if isinstance(values, np.ndarray)
+                    else [float(v) for v in values])
     return msg
 
 
@@ -187,19 +187,19 @@ def read_joint(msg, names, fields, bounds=None):
         With the reason.
 
     """
-    if list(msg.name) != list(names):
+    if msg.name != (names if isinstance(names, list) else list(names)):
         raise BadMessage(f'names {list(msg.name)} != {list(names)}')
     out = []
     for field in fields:
         values = np.asarray(getattr(msg, field), dtype=float)
         if values.size != len(names):
             raise BadMessage(f'{field} has {values.size} values, expected {len(names)}')
-        if not np.all(np.isfinite(values)):
+        low, high = bounds.get(field, (-np.inf, np.inf)) if bounds else (-np.inf, np.inf)
+        smallest, largest = values.min(), values.max()
+        if not (np.isfinite(smallest) and np.isfinite(largest)):  # NaN propagates to min/max
             raise BadMessage(f'{field} is not finite')
-        if bounds and field in bounds:
-            low, high = bounds[field]
-            if np.any(values < low) or np.any(values > high):
-                raise BadMessage(f'{field} outside [{low:g}, {high:g}]')
+        if smallest < low or largest > high:
+            raise BadMessage(f'{field} outside [{low:g}, {high:g}]')
         out.append(values)
     return out
 

@@ -83,7 +83,7 @@ class PlantNode(Node):
         self.diagnostics = Diagnostics(self, self.status)
         if self.timing == 'realtime':
             self.start_ns = self.get_clock().now().nanoseconds
-            self.t0 = time.monotonic()
+            self.last_tick = time.monotonic()
             self.publish_sample()
             self.create_timer(self.runner.dt, self.tick_realtime)
         else:
@@ -196,9 +196,10 @@ class PlantNode(Node):
 
     # -- realtime --------------------------------------------------------------------------
     def tick_realtime(self):
-        late = time.monotonic() - (self.t0 + self.runner.k * self.runner.dt)
-        if late > self.runner.dt:
+        now = time.monotonic()
+        if now - self.last_tick > 1.5 * self.runner.dt:  # a period was skipped
             self.counts['deadline_misses'] += 1
+        self.last_tick = now
         command = self.voltage
         if self.voltage_stamp != self.sample_stamp():
             self.counts['stale'] += 1

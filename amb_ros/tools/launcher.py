@@ -128,13 +128,16 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
     params = params_file(scenario, timing, duration, bag, storage)
     processes = {}
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='amb_run_logs_'))
-    for name in START_ORDER:
-        log = open(log_dir / f'{name}.log', 'w')
-        processes[name] = subprocess.Popen(
-            executable(name) + ['--ros-args', '--params-file', str(params)], env=env,
-            stdout=log, stderr=subprocess.STDOUT)
-        if name == 'recorder':
-            time.sleep(0.3)
+    try:
+        for name in START_ORDER:
+            log = open(log_dir / f'{name}.log', 'w')
+            processes[name] = subprocess.Popen(
+                executable(name) + ['--ros-args', '--params-file', str(params)], env=env,
+                stdout=log, stderr=subprocess.STDOUT)
+    except BaseException:
+        for process in processes.values():
+            stop(process)
+        raise
     return processes, env, params, log_dir
 
 
@@ -153,9 +156,9 @@ def run_network(args):
         raise ValueError(f'bag {bag} already exists')
     processes, env, params, log_dir = start_network(scenario, timing, duration, bag,
                                                     args.storage, args.domain)
-    print(f'amb run: {scenario.name} ({timing}, {duration:g} s) on ROS_DOMAIN_ID '
-          f'{env["ROS_DOMAIN_ID"]}; logs in {log_dir}', file=sys.stderr)
     try:
+        print(f'amb run: {scenario.name} ({timing}, {duration:g} s) on ROS_DOMAIN_ID '
+              f'{env["ROS_DOMAIN_ID"]}; logs in {log_dir}', file=sys.stderr)
         plant = processes['plant']
         if timing == 'lockstep':
             deadline = time.monotonic() + 60.0 + duration * scenario.rate_hz() * 0.01

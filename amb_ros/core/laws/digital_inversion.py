@@ -28,7 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import expm
-from scipy.signal import place_poles
 
 from .base import Law, LawError
 from ..params import Params, param
@@ -197,6 +196,7 @@ class DigitalInversion(Law):
         self.update_speed(self.plant.rotor_speed)
 
     def _place(self, f, g, poles):
+        from scipy.signal import place_poles  # heavy import (1 s): only where it is used
         try:
             return place_poles(f, g, np.exp(np.asarray(poles) * self.dt)).gain_matrix
         except ValueError as err:

@@ -86,8 +86,14 @@ class Plant:
         self._build()
         self.Minv = np.linalg.inv(self.M)
         self.J_pinv = np.linalg.pinv(self.J)
+        self.JT = np.ascontiguousarray(self.J.T)
+        self.inv_area = 1.0 / self.area
+        self.inv_n = 1.0 / self.N
+        self.inv_mu0_n = 1.0 / (MU0 * self.N)
+        self.inv_mu0_area = 1.0 / (MU0 * self.area)
         self.b_sat = float(self.options.b_sat)
-        self.sat_gap = 2.0 * self.g0  # MMF gap of the saturation knee [m]
+        self.sat_gap = 20.0 * np.abs(self.g0)  # saturated iron as an air gap [m]
+        self.gap_stop = np.minimum(self.gap_min, self.gap_max)  # smallest reachable gap [m]
 
     # -- names -----------------------------------------------------------------------------
     @property
@@ -116,15 +122,20 @@ class Plant:
         Returns
         -------
         ndarray, shape (ncoil,)
-            Currents [A]. With ``b_sat`` set, the iron adds an MMF ``sat_gap B (B/B_sat)^8``
-            (a polynomial saturation knee: the current doubles at B_sat at the nominal gap).
+            Currents [A]. With ``b_sat`` set the iron adds the MMF
+            ``sat_gap w ln(1 + exp((|B| - B_sat) / w))`` (knee width ``w = 0.05 B_sat``):
+            nil below B_sat, and beyond it the saturated iron acts as an extra air gap
+            ``sat_gap = 20 g0`` (relative permeability falling to 1), so the current needed
+            for more flux rises steeply but finitely.
 
         """
-        b = phi / self.area
+        b = phi * self.inv_area
         mmf = (2.0 * g + self.g_iron) * b
         if self.b_sat > 0.0:
-            mmf = mmf + self.sat_gap * b * (b / self.b_sat) ** 8
-        return mmf / (MU0 * self.N)
+            w = 0.05 * self.b_sat  # knee width
+            excess = w * np.logaddexp(0.0, (np.abs(b) - self.b_sat) / w)  # ~ max(|B| - B_sat, 0)
+            mmf = mmf + self.sat_gap * np.sign(b) * excess
+        return mmf * self.inv_mu0_n
 
     def flux_from_current(self, g, i):
         """
@@ -153,11 +164,24 @@ class Plant:
             Forces [N] (always >= 0: a magnet only pulls).
 
         """
-        return phi * phi / (MU0 * self.area)
+        return phi * phi * self.inv_mu0_area
 
     def inductance(self, g):
         """Small-signal coil inductance ``N^2 / R(g)`` [H], shape (ncoil,)."""
         return MU0 * self.area * self.N ** 2 / (2.0 * g + self.g_iron)
+
+    def electrical_rate(self):
+        """
+        Bound on the coil dynamics' rate ``R / L_min`` [1/s] (largest gap, saturated iron).
+
+        The stepper takes enough RK4 sub-steps to stay stable against it.
+        """
+        g = np.maximum(self.gap_max, self.gap_min)
+        inductance = self.inductance(g)
+        if self.b_sat > 0.0:
+            inductance = inductance * (2.0 * g + self.g_iron) / (
+                2.0 * g + self.g_iron + self.sat_gap)
+        return float(np.max(self.R / inductance))
 
     # -- mechanics -------------------------------------------------------------------------
     def gaps(self, q):
@@ -220,17 +244,22 @@ class Plant:
         """
         n = self.ndof
         q, qd, phi = x[:n], x[n:2 * n], x[2 * n:]
-        g = self.g0 + self.J @ q
-        i = self.current(g, phi)
+        # The rotor cannot pass the backup bearing; an RK4 stage may, so the field is
+        # evaluated with the gap held at the stop (a negative gap would be nonsense).
+        g = np.maximum(self.g0 + self.J @ q, self.gap_stop)
         f = self.force(g, phi)
-        qdd = self.Minv @ (-self.J.T @ f + d + self.gravity + self.gyroscopic(qd))
+        out = np.empty(self.nx)
+        out[:n] = qd
+        out[n:2 * n] = self.Minv @ (d + self.gravity + self.gyroscopic(qd) - self.JT @ f)
         if self.frozen_flux:  # ideal force actuator: the flux (hence force) is held
-            return np.concatenate((qd, qdd, np.zeros(self.ncoil)))
-        phid = (v - self.R * i) / self.N
+            out[2 * n:] = 0.0
+            return out
+        phid = (v - self.R * self.current(g, phi)) * self.inv_n
         if self.options.unidirectional:
             # The amplifier's diodes block negative current: the flux stops at zero.
-            phid = np.where((phi <= 0.0) & (phid < 0.0), 0.0, phid)
-        return np.concatenate((qd, qdd, phid))
+            phid[(phi <= 0.0) & (phid < 0.0)] = 0.0
+        out[2 * n:] = phid
+        return out
 
     def constrain(self, x):
         """
@@ -256,9 +285,7 @@ class Plant:
             return x, False
         n = self.ndof
         g = self.g0 + self.J @ x[:n]
-        low = g < self.gap_min
-        high = g > self.gap_max
-        if not (low.any() or high.any()):
+        if (g - self.gap_min).min() >= 0.0 and (self.gap_max - g).min() >= 0.0:
             return x, False
         x = x.copy()
         for _ in range(3):

@@ -1,0 +1,77 @@
+"""Helpers of the tests that start ROS processes: isolation, bounded waits, PIDs ended."""
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+from amb_ros.core.scenario import Scenario
+from amb_ros.tools.launcher import START_ORDER, STOP_ORDER, executable, params_file, stop
+
+
+BASE_DOMAIN = 100 + 5 * (os.getpid() % 25)  # this session's block of 5 ROS domains
+
+
+def isolate():
+    """Give this test session its own ROS domain, discovery on localhost only."""
+    os.environ['ROS_DOMAIN_ID'] = str(BASE_DOMAIN)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+
+class Network:
+    """The five nodes of a scenario as processes; every one ended by PID on ``close``."""
+
+    def __init__(self, tmp, name, overrides=(), timing='lockstep', duration=0.0, domain=1):
+        self.domain = BASE_DOMAIN + domain
+        self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain),
+                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        self.scenario = Scenario.load(name).override(list(overrides)).validate()
+        self.bag = Path(tmp) / 'bag'
+        self.params = params_file(self.scenario, timing, duration, self.bag, 'mcap')
+        self.logs = Path(tmp)
+        self.processes = {}
+        try:
+            for node in START_ORDER:
+                self.start(node)
+        except BaseException:
+            self.close()
+            raise
+
+    def start(self, node):
+        log = open(self.logs / f'{node}.log', 'a')
+        self.processes[node] = subprocess.Popen(
+            executable(node) + ['--ros-args', '--params-file', str(self.params)],
+            stdout=log, stderr=subprocess.STDOUT, env=self.env)
+        return self.processes[node]
+
+    def kill(self, node):
+        process = self.processes[node]
+        process.send_signal(signal.SIGKILL)
+        process.wait(5)
+
+    def wait_plant(self, timeout):
+        deadline = time.monotonic() + timeout
+        while self.processes['plant'].poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return self.processes['plant'].poll()
+
+    def close(self):
+        codes = {n: stop(self.processes[n]) for n in STOP_ORDER if n in self.processes}
+        self.params.unlink(missing_ok=True)
+        return codes
+
+    def log(self, node):
+        return (self.logs / f'{node}.log').read_text()
+
+
+def wait_for(predicate, timeout, step=0.05, spin=None):
+    """Poll ``predicate`` (spinning ``spin`` if given) until true or ``timeout`` [s]."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if spin is not None:
+            spin()
+        if predicate():
+            return True
+        time.sleep(0 if spin else step)
+    return False

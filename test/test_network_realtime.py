@@ -1,0 +1,93 @@
+"""
+Realtime integration tests (run after ``test_network.py`` has stopped its lockstep network).
+
+Each test has its own ROS domain with localhost discovery; waits are bounded; every process
+is ended by its PID.
+"""
+
+import signal
+import subprocess
+import time
+
+import numpy as np
+
+from amb_ros.core.bag.reader import read_bag
+from amb_ros.tools.launcher import executable
+from rosnet import Network, isolate, wait_for
+from test_network import REALTIME_BEAM, Probe
+
+isolate()
+
+
+def test_realtime_500hz_levitates_loses_nothing_and_survives_a_controller_kill(tmp_path):
+    net = Network(tmp_path, 'beam_pid', REALTIME_BEAM, 'realtime', domain=3)
+    probe = Probe(net.domain)
+    try:
+        assert wait_for(lambda: probe.diagnostics.get('/controller', {}).get('samples', '0')
+                        > '0', 60, spin=probe.spin)
+        probe.spin(5.0)
+        killed_at = int(probe.diagnostics['/plant']['sample'])
+        net.kill('controller')
+        assert wait_for(lambda: probe.diagnostics['/plant'].get('watchdog') == 'True', 10,
+                        spin=probe.spin), probe.diagnostics.get('/plant')
+        assert int(probe.diagnostics['/plant']['watchdog_trips']) >= 1
+        probe.spin(1.0)
+        net.start('controller')
+        assert wait_for(lambda: probe.diagnostics['/plant'].get('watchdog') == 'False', 30,
+                        spin=probe.spin)
+        probe.spin(5.0)
+    finally:
+        probe.close()
+        net.close()
+    data = read_bag(net.bag)
+    sensors = data.joint('sensors')
+    period = int(1e9 / 500)
+    assert np.all(np.diff(sensors.stamp_ns) == period)  # zero messages lost
+    theta = data.joint('truth/rotor').position[:, 0]
+    before = theta[killed_at - 400:killed_at - 100]             # diagnostics lag <= 1 s
+    assert np.all(np.abs(before) < 2e-4)                        # levitated before the kill
+    assert np.max(np.abs(theta[killed_at:])) > 7e-3             # it dropped while unpowered
+    assert np.all(np.abs(theta[-250:]) < 2e-4)                  # and was lifted again
+    voltage = data.joint('voltage')
+    stale = 1.0 - len(np.intersect1d(voltage.stamp_ns, sensors.stamp_ns)) / len(sensors)
+    assert stale < 0.5
+
+
+def test_every_node_exits_within_a_second_on_sigint_and_sigterm(tmp_path, run_scenario):
+    from amb_ros.core.bag.writer import write_run
+    bag = write_run(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'play')
+    names = ['plant', 'flux_estimator', 'controller', 'disturbance', 'recorder', 'player']
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        procs = {}
+        for name in names:
+            extra = {'recorder': ['-p', f'path:={tmp_path}/rec_{sig}'],
+                     'player': ['-p', f'bag:={bag}', '-p', 'loop:=true']}.get(name, [])
+            procs[name] = subprocess.Popen(executable(name) + ['--ros-args'] + extra,
+                                           stdout=open(tmp_path / f'{name}_{int(sig)}.log', 'w'),
+                                           stderr=subprocess.STDOUT)
+        probe = Probe()
+        try:
+            up = wait_for(lambda: set(names) <= set(probe.node.get_node_names()), 60,
+                          spin=probe.spin)
+            seen = probe.node.get_node_names()
+            probe.close()
+            assert up, seen
+            time.sleep(0.5)
+            for name, proc in procs.items():
+                assert proc.poll() is None, name
+            took = {}
+            for name, proc in procs.items():
+                start = time.monotonic()
+                proc.send_signal(sig)
+                try:
+                    proc.wait(3.0)
+                except subprocess.TimeoutExpired:
+                    pass
+                took[name] = time.monotonic() - start
+            assert all(t < 1.0 for t in took.values()), took
+        finally:
+            for proc in procs.values():
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
+    assert (tmp_path / f'rec_{signal.SIGTERM}' / 'metadata.yaml').exists()
