@@ -183,7 +183,7 @@ class Scenario:
         return dict(self.params(node).get('rig', {}))
 
     def core_params(self, node):
-        """A node's parameters without the shared and the ROS-only keys."""
+        """Return a node's parameters without the shared and the ROS-only keys."""
         return {k: v for k, v in self.params(node).items()
                 if k not in SHARED and k not in NODE_ONLY}
 

@@ -1,6 +1,8 @@
 """
-``amb param list|get|set|dump NODE [NAME] [VALUE]``: what ``ros2 param`` does, over the
-standard parameter services of a running node, with the same value syntax and output.
+``amb param list|get|set|dump NODE [NAME] [VALUE]``: ``ros2 param`` without ros2cli.
+
+It talks to the standard parameter services of a running node, with the same value syntax
+and output.
 """
 
 import sys
