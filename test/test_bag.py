@@ -116,3 +116,24 @@ def test_amb_sim_prints_metrics_and_writes_bag_and_report(tmp_path):
     assert metrics['samples'] == 2000 and metrics['model'] == 'ball'
     assert metrics['max_abs_error']['x'] == pytest.approx(1e-3, rel=0.05)
     assert (tmp_path / 'run_report' / 'overview.png').stat().st_size > 10000
+
+
+def test_replay_through_the_same_law_reproduces_and_another_law_differs(tmp_path):
+    def cli(*words):
+        return subprocess.run([sys.executable, '-m', 'amb_ros.tools.cli', *words],
+                              capture_output=True, text=True)
+
+    bag = tmp_path / 'run'
+    assert cli('sim', 'tandon_ball_fl_step', '--duration', '0.1', '--bag', str(bag),
+               '--no-plot').returncode == 0
+    assert cli('replay', str(bag), '--law', 'explicit_fl', '--out',
+               str(tmp_path / 'same')).returncode == 0
+    assert cli('replay', str(bag), '--law', 'pid', '--out', str(tmp_path / 'pid')).returncode == 0
+    out = cli('analyze', str(tmp_path / 'same'), str(tmp_path / 'pid'), '--json')
+    same, other = (json.loads(line) for line in out.stdout.splitlines())
+    assert same['shadow_rms_difference']['explicit_fl'] == 0.0
+    recorded = read_bag(bag).joint('voltage').effort
+    replayed = read_bag(tmp_path / 'pid').joint('controller/shadow/pid').effort
+    assert np.all(np.isfinite(replayed)) and np.abs(replayed).max() < 1e4
+    assert other['shadow_rms_difference']['pid'] > 0.01 * np.sqrt(np.mean(recorded ** 2))
+    assert cli('replay', str(tmp_path / 'nothing'), '--law', 'pid').returncode == 2

@@ -196,6 +196,13 @@ def analyze(data):
     if voltage is not None and len(voltage):
         out.update(loop_timing(sensors.stamp_ns, sensors.bag_ns, voltage.stamp_ns,
                                voltage.bag_ns))
+        shadows = {topic.rsplit('/', 1)[-1]: series for topic, series in data.joints.items()
+                   if topic.startswith('/' + T.SHADOW_PREFIX)}
+        if shadows:  # what another law would have commanded, against what was commanded
+            out['shadow_rms_difference'] = {}
+            for law, series in sorted(shadows.items()):
+                ia, ib = _match(series.stamp_ns, voltage.stamp_ns)
+                out['shadow_rms_difference'][law] = rms(series.effort[ia] - voltage.effort[ib])
     return out
 
 

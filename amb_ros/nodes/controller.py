@@ -45,6 +45,7 @@ class ControllerNode(Node):
         self.sensors = {}
         self.fluxes = {}
         self.last_stamp = -1
+        self.t0 = None
         self.last_voltage = None
         self.pending_reference = None
         self.pub_voltage = self.create_publisher(JointState, 'voltage', LOOP_QOS)
@@ -123,6 +124,8 @@ class ControllerNode(Node):
             if stamp == self.last_stamp and self.last_voltage is not None:
                 self.pub_voltage.publish(self.last_voltage)  # a resend: the same answer
             return
+        if self.t0 is None:  # the law's time runs from the first sample (realtime stamps
+            self.t0 = stamp  # are wall-clock; lockstep starts at 0 either way)
         self.sensors[stamp] = Measurement(stamp, gaps, rates, currents)
         self.try_compute(stamp)
 
@@ -158,19 +161,21 @@ class ControllerNode(Node):
             self.pending_reference = None
         before = core.law.NAME
         switching = core.pending is not None
-        out, info, shadow = core.compute(meas, flux)
+        stamp = meas.stamp_ns
+        local = Measurement(stamp - self.t0, meas.gaps, meas.gap_rates, meas.currents)
+        out, info, shadow = core.compute(local, flux)
         name = self.plant.NAME
-        self.last_voltage = joint_state(meas.stamp_ns, self.plant.COILS, (), (), out, name)
+        self.last_voltage = joint_state(stamp, self.plant.COILS, (), (), out, name)
         self.pub_voltage.publish(self.last_voltage)
-        ref = core.reference(meas.t)
-        self.pub_reference.publish(joint_state(meas.stamp_ns, self.plant.DOFS, ref.position,
+        ref = core.reference(local.t)
+        self.pub_reference.publish(joint_state(stamp, self.plant.DOFS, ref.position,
                                                ref.velocity, ref.acceleration, name))
         for law, values in shadow.items():
             pub = self.pub_shadow.get(law)
             if pub is None:
                 pub = self.pub_shadow[law] = self.create_publisher(
                     JointState, f'controller/shadow/{law}', LOOP_QOS)
-            pub.publish(joint_state(meas.stamp_ns, self.plant.COILS, (), (), values, name))
+            pub.publish(joint_state(stamp, self.plant.COILS, (), (), values, name))
         if info['fallback']:
             self.counts['fallbacks'] += 1
             self.get_logger().error(f'law {before} gave a bad output: fell back to '

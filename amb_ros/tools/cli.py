@@ -154,6 +154,11 @@ def cmd_run(args):
         return _fail('run', err)
 
 
+def cmd_replay(args):
+    from .replay import main as replay_main
+    return replay_main(args)
+
+
 def cmd_param(args):
     from .param_client import main as param_main
     return param_main(args)
@@ -200,6 +205,14 @@ def build_parser():
     p.add_argument('value', nargs='?')
     p.add_argument('--timeout', type=float, default=5.0)
     p.set_defaults(func=cmd_param)
+
+    p = sub.add_parser('replay', help='run a bag\'s measurements through another law')
+    p.add_argument('bag')
+    p.add_argument('--law', required=True)
+    p.add_argument('--out', help='new bag folder (default <bag>_replay_<law>)')
+    p.add_argument('-p', dest='param', action='append', default=[],
+                   metavar='NODE.PARAM:=VALUE', help='parameter override')
+    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser('bench', help='performance benchmarks (ratios side by side)')
     p.add_argument('--quick', action='store_true', help='shorter runs')

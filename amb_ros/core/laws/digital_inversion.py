@@ -90,17 +90,14 @@ def rotation_model(omega):
     return a, b
 
 
-def _polymul(a, b):
-    """Row-wise product of polynomial coefficient arrays (lowest power first)."""
-    out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1))
-    for i in range(a.shape[1]):
-        out[:, i:i + b.shape[1]] += a[:, i:i + 1] * b
-    return out
-
-
 def mean_force_cubic(i0, gap, inductance, resistance, supply, dt, d_const):
     """
     Cubic ``c0 + c1 g + c2 g^2 + c3 g^3`` of the mean force over one chopper cycle.
+
+    With the affine arcs (9), ``i(gamma Te) = i0 + s gamma`` (``s = (U - R i0) Te / L``) and
+    the off-arc falling by the factor ``1 - k (1 - gamma)`` (``k = R Te / L``), the integral
+    of ``i^2`` is ``Te/3 [gamma (i0^2 + i0 i1 + i1^2) + (1 - gamma) i1^2 S]`` with
+    ``S = 3 - 3k(1-gamma) + k^2 (1-gamma)^2``; the degree-five polynomial is cut to its cubic.
 
     Parameters
     ----------
@@ -119,25 +116,21 @@ def mean_force_cubic(i0, gap, inductance, resistance, supply, dt, d_const):
         Coefficients [N], lowest power of gamma first.
 
     """
-    s = (supply - resistance * i0) * dt / inductance  # current rise over a full on-cycle
-    k = resistance * dt / inductance                   # Te / tau
-    one = np.ones_like(i0)
-    i1 = np.stack((i0, s), axis=1)                     # i(gamma Te) = i0 + s gamma
-    i1_sq = _polymul(i1, i1)
-    # Term of the on-arc: gamma (i0^2 + i0 i1 + i1^2).
-    on = np.stack((0 * one, 3 * i0 ** 2, 3 * i0 * s, s * s), axis=1)
-    # Term of the off-arc: (1 - gamma) i1^2 (3 - 3k(1-gamma) + k^2 (1-gamma)^2).
-    w = np.stack((one, -one), axis=1)                  # 1 - gamma
-    w2 = _polymul(w, w)
-    shape = (3 * np.stack((one, 0 * one, 0 * one), axis=1)
-             - 3 * k[:, None] * np.pad(w, ((0, 0), (0, 1)))
-             + (k * k)[:, None] * w2)
-    off = _polymul(_polymul(w, i1_sq), shape)
-    total = np.pad(on, ((0, 0), (0, off.shape[1] - 4))) + off
-    return (d_const / (3.0 * gap ** 2))[:, None] * total[:, :4]
+    a = i0
+    s = (supply - resistance * i0) * dt / inductance
+    k = resistance * dt / inductance
+    # (1 - gamma) (a + s gamma)^2 = p0 + p1 g + p2 g^2 + p3 g^3
+    p0, p1, p2, p3 = a * a, 2.0 * a * s - a * a, s * s - 2.0 * a * s, -s * s
+    # S = s0 + s1 g + s2 g^2
+    s0, s1, s2 = 3.0 - 3.0 * k + k * k, 3.0 * k - 2.0 * k * k, k * k
+    coeffs = np.stack((p0 * s0,
+                       p0 * s1 + p1 * s0 + 3.0 * a * a,
+                       p0 * s2 + p1 * s1 + p2 * s0 + 3.0 * a * s,
+                       p1 * s2 + p2 * s1 + p3 * s0 + s * s), axis=1)
+    return (d_const / (3.0 * gap ** 2))[:, None] * coeffs
 
 
-def solve_duty(coeffs, target, iterations=12):
+def solve_duty(coeffs, target, iterations=8):
     """
     Duty ratios with the saturation rules: the root in [0, 1] of ``cubic(gamma) = target``.
 
@@ -148,7 +141,7 @@ def solve_duty(coeffs, target, iterations=12):
     target : ndarray, shape (k,)
         Required mean forces [N].
     iterations : int
-        Safeguarded Newton steps (quadratic convergence; 12 reach machine precision).
+        Safeguarded Newton steps (quadratic convergence; 8 reach machine precision).
 
     Returns
     -------
@@ -192,6 +185,8 @@ class DigitalInversion(Law):
         f_t, g_t = zoh_discretize(np.array([[0.0, 1.0], [0.0, 0.0]]),
                                   np.array([[0.0], [1.0]]), dt)
         self.k_translation = self._place(f_t, g_t, g.translation_poles)[0]
+        rig = self.plant.rig
+        self.unmix = np.linalg.inv(np.array([[1.0, 1.0], [rig.l1, -rig.l2]]))
         self.speed = None
         self.update_speed(self.plant.rotor_speed)
 
@@ -229,11 +224,11 @@ class DigitalInversion(Law):
         a_y = ref.acceleration[0] - float(k_t @ [e[0], ed[0]])
         a_z = ref.acceleration[1] - float(k_t @ [e[1], ed[1]])
         a_rot = ref.acceleration[2:] - self.k_rotation @ np.array([e[2], ed[2], e[3], ed[3]])
-        mix = np.array([[1.0, 1.0], [rig.l1, -rig.l2]])
+        unmix = self.unmix
         # m z0'' = -(U1 + U2) - m g,  jy theta'' = l1 U1 - l2 U2 (+ gyroscopic, in the model)
-        u12 = np.linalg.solve(mix, [-rig.mass * (a_z + rig.gravity), rig.jy * a_rot[0]])
+        u12 = unmix @ np.array([-rig.mass * (a_z + rig.gravity), rig.jy * a_rot[0]])
         # m y0'' = U3 + U4,  jy psi'' = l1 U3 - l2 U4
-        u34 = np.linalg.solve(mix, [rig.mass * a_y, rig.jy * a_rot[1]])
+        u34 = unmix @ np.array([rig.mass * a_y, rig.jy * a_rot[1]])
         pair_force = np.concatenate((u12, u34))
         forces = np.zeros(8)
         for u, (pos, neg) in zip(pair_force, self.PAIRS):

@@ -1,0 +1,228 @@
+"""
+``amb bench``: performance, always as a ratio against a baseline measured in the same run.
+
+Sections (``--only``): ``sim`` (real-time factor of amb sim per scenario, with and without the
+bag, and a profile of where the time goes), ``laws`` (compute time per sample of each law
+against the PID on the same rig, and of each plant step against the beam), ``bag`` (the CDR
+codec against rosbags' serializer; the bag writer against rosbags' Writer fed directly),
+``network`` (lockstep steps/s of the node network against a bare rclpy echo chain over the
+same processes; realtime stale fraction and latency at 500 Hz, 1 kHz and 2 kHz).
+"""
+
+import cProfile
+import io
+import os
+import pstats
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..core.bag.cdr import JointStateCodec
+from ..core.bag.writer import open_writer, typestore, write_run
+from ..core.plants import PLANTS, make_plant
+from ..core.scenario import Scenario
+from ..core.simulation import simulate
+
+PAPER = ['baloh_beam_sum_sine', 'baloh_beam_product_sine', 'queiroz_disk_backstepping',
+         'mouille_shaft_inversion', 'mouille_shaft_ideal_actuator', 'tsiotras_zero_bias_clf',
+         'tsiotras_zero_bias_sontag', 'tandon_ball_fl_step']
+
+
+def _timed(func, *args):
+    start = time.perf_counter()
+    out = func(*args)
+    return out, time.perf_counter() - start
+
+
+def bench_sim(duration):
+    """Real-time factor of amb sim per paper scenario at its rate, bag written or not."""
+    print(f'\n## amb sim: real-time factor ({duration:g} s per scenario, target at 10 kHz: '
+          '>= 2 with bag, >= 5 without)')
+    print(f'{"scenario":32s} {"rate":>8s} {"RTF no bag":>11s} {"RTF bag":>9s} '
+          f'{"bag/no bag":>11s}')
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in PAPER:
+            scenario = Scenario.load(name)
+            run, t_sim = _timed(simulate, scenario, duration)
+            _, t_bag = _timed(write_run, run, Path(tmp) / name)
+            simulated = len(run['stamp_ns']) / run.rate_hz
+            print(f'{name:32s} {run.rate_hz:8.0f} {simulated / t_sim:11.3f} '
+                  f'{simulated / (t_sim + t_bag):9.3f} {(t_sim + t_bag) / t_sim:11.2f}')
+    profile = cProfile.Profile()
+    profile.enable()
+    simulate(Scenario.load('baloh_beam_product_sine'), duration)
+    profile.disable()
+    out = io.StringIO()
+    pstats.Stats(profile, stream=out).sort_stats('tottime').print_stats(8)
+    print('\nwhere the time goes (baloh_beam_product_sine, cProfile, tottime):')
+    print('\n'.join(line for line in out.getvalue().splitlines()
+                    if line.strip() and ('/' in line or 'ncalls' in line)))
+
+
+def bench_laws(samples):
+    """Compute time per sample of every law (ratio to the PID) and plant step (to the beam)."""
+    from ..core.integrator import ZohStepper, single_segment
+    from ..core.laws import LAWS, make_law
+    from ..core.signals import FluxEstimate, Measurement, Reference
+    print(f'\n## per-sample compute time ({samples} samples each)')
+    print(f'{"law":20s} {"rig":10s} {"us/sample":>10s} {"/ pid":>7s}')
+    for plant_name in sorted(PLANTS):
+        plant = make_plant(plant_name)
+        x, v = plant.equilibrium()
+        if plant_name == 'zero_bias':
+            x[2] = 1e-4
+        q, qd, phi = plant.split(x)
+        g = plant.gaps(q)
+        meas = Measurement(0, g, plant.gap_rates(qd), plant.current(g, phi))
+        flux = FluxEstimate(0, phi, plant.force(g, phi))
+        ref = Reference.hold(q)
+        times = {}
+        for name in sorted(LAWS):
+            if plant_name not in LAWS[name].PLANTS:
+                continue
+            law = make_law(name, plant, None, 1e-4)
+            start = time.perf_counter()
+            for _ in range(samples):
+                law.compute(0.0, meas, flux, ref)
+            times[name] = (time.perf_counter() - start) / samples * 1e6
+        for name, us in times.items():
+            print(f'{name:20s} {plant_name:10s} {us:10.1f} {us / times["pid"]:7.2f}')
+    print(f'\n{"plant step (RK4, 1 sub-step)":30s} {"us/sample":>10s} {"/ beam":>7s}')
+    base = None
+    for plant_name in ('beam', 'disk', 'shaft', 'zero_bias', 'ball'):
+        plant = make_plant(plant_name)
+        x, v = plant.equilibrium()
+        stepper = ZohStepper(plant, 1e-4)
+        seg, d = single_segment(v), np.zeros(plant.ndof)
+        start = time.perf_counter()
+        for _ in range(samples):
+            stepper.step(0.0, x, seg, d)
+        us = (time.perf_counter() - start) / samples * 1e6
+        base = base or us
+        print(f'{plant_name:30s} {us:10.1f} {us / base:7.2f}')
+
+
+def bench_bag(count):
+    """CDR codec vs rosbags' serializer; our bag writer vs rosbags' Writer fed directly."""
+    store = typestore()
+    ty = store.types
+    names = ['l1', 'l2', 'l3', 'l4', 'r1', 'r2', 'r3', 'r4']
+    arr = np.linspace(0.1, 0.8, 8)
+    codec = JointStateCodec(names, 'shaft')
+    stamp = ty['builtin_interfaces/msg/Time'](sec=1, nanosec=2)
+    msg = ty['sensor_msgs/msg/JointState'](
+        header=ty['std_msgs/msg/Header'](stamp=stamp, frame_id='shaft'),
+        name=names, position=arr, velocity=arr, effort=arr)
+    _, t_ours = _timed(lambda: [codec.encode(k, arr, arr, arr) for k in range(count)])
+    _, t_ref = _timed(lambda: [store.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
+                               for _ in range(count)])
+    print(f'\n## bag ({count} JointState messages of the shaft, 8 coils)')
+    print(f'encode: ours {t_ours / count * 1e6:.2f} us, rosbags {t_ref / count * 1e6:.2f} us '
+          f'-> {t_ref / t_ours:.1f}x faster')
+    payload = codec.encode(0, arr, arr, arr)
+    with tempfile.TemporaryDirectory() as tmp:
+        for storage in ('mcap', 'sqlite3'):
+            def ours():
+                w = open_writer(Path(tmp) / f'ours_{storage}', storage)
+                conn = w.add_connection('/sensors', 'sensor_msgs/msg/JointState', typestore=store)
+                for k in range(count):
+                    w.write(conn, k * 100_000, codec.encode(k * 100_000, arr, arr, arr))
+                w.close()
+
+            def direct():
+                w = open_writer(Path(tmp) / f'direct_{storage}', storage)
+                conn = w.add_connection('/sensors', 'sensor_msgs/msg/JointState', typestore=store)
+                for k in range(count):
+                    w.write(conn, k * 100_000, payload)
+                w.close()
+
+            _, t_o = _timed(ours)
+            _, t_d = _timed(direct)
+            mb = len(payload) * count / 1e6
+            print(f'writer {storage:7s}: encode+write {count / t_o:9.0f} msg/s '
+                  f'({mb / t_o:6.1f} MB/s); rosbags Writer fed bytes {count / t_d:9.0f} msg/s '
+                  f'({mb / t_d:6.1f} MB/s) -> {t_d / t_o:.2f} of the limit')
+
+
+def _echo_chain(hops, count, env):
+    relays = [subprocess.Popen([sys.executable, '-m', 'amb_ros.tools.echo_chain', 'relay',
+                                str(i)], env=env) for i in range(hops)]
+    try:
+        out = subprocess.run([sys.executable, '-m', 'amb_ros.tools.echo_chain', 'head',
+                              str(count), str(hops)], env=env, capture_output=True, text=True,
+                             timeout=180)
+        return float(out.stdout.strip().splitlines()[-1])
+    finally:
+        for relay in relays:
+            relay.send_signal(signal.SIGINT)
+            try:
+                relay.wait(5)
+            except subprocess.TimeoutExpired:
+                relay.kill()
+
+
+def _network_run(name, timing, duration, overrides, env):
+    from ..core.bag.reader import read_bag
+    from ..core.metrics import loop_timing
+    from .launcher import start_network, stop, STOP_ORDER
+    scenario = Scenario.load(name).override(overrides)
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / 'bag'
+        procs, _, params, _ = start_network(scenario, timing, duration, bag,
+                                            domain=int(env['ROS_DOMAIN_ID']))
+        try:
+            if timing == 'lockstep':
+                procs['plant'].wait(300)
+            else:
+                time.sleep(duration + 4.0)
+        finally:
+            for node in STOP_ORDER:
+                stop(procs[node])
+            params.unlink(missing_ok=True)
+        data = read_bag(bag)
+        sensors, voltage = data.joint('sensors'), data.joint('voltage')
+        wall = (sensors.bag_ns[-1] - sensors.bag_ns[0]) * 1e-9
+        timing_stats = loop_timing(sensors.stamp_ns, sensors.bag_ns, voltage.stamp_ns,
+                                   voltage.bag_ns)
+        return len(sensors) / wall, timing_stats
+
+
+def bench_network(quick):
+    """Lockstep network vs bare echo chain; realtime stale fraction and latency."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    steps = 300 if quick else 2000
+    print('\n## network (EventsExecutor, reliable keep-last 100, JointState)')
+    chain = _echo_chain(4, steps, env)
+    rate, _ = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], env)
+    print(f'lockstep: network {rate:.0f} steps/s, bare echo chain over the same 5 processes '
+          f'(4 hops) {chain:.0f} steps/s -> {rate / chain:.2f} of the limit')
+    for hz in (500, 1000, 2000):
+        overrides = [f'/**.rate_hz:={hz:.1f}', 'plant.computation_delay:=false',
+                     'plant.b_sat:=0.0', 'controller.pid.omega:=40.0',
+                     'controller.pid.current_bandwidth:=150.0',
+                     'disturbance.start_time:=1000.0']
+        achieved, stats = _network_run('beam_pid', 'realtime', 2.0 if quick else 5.0,
+                                       overrides, env)
+        print(f'realtime {hz:5d} Hz: plant ran at {achieved:7.1f} Hz ({achieved / hz:.2f}), '
+              f'stale {stats["stale_fraction"]:.3f}, latency p50 '
+              f'{stats["loop_latency_us_p50"]:.0f} us, p99 {stats["loop_latency_us_p99"]:.0f} us')
+
+
+def main(args):
+    """Run the selected sections."""
+    sections = args.only or ['sim', 'laws', 'bag', 'network']
+    if 'sim' in sections:
+        bench_sim(0.05 if args.quick else 0.2)
+    if 'laws' in sections:
+        bench_laws(200 if args.quick else 2000)
+    if 'bag' in sections:
+        bench_bag(2000 if args.quick else 20000)
+    if 'network' in sections:
+        bench_network(args.quick)
+    return 0
