@@ -1,5 +1,5 @@
 """
-``amb replay BAG --law LAW``: what would another law have commanded on these measurements?
+``amb replay BAG --law LAW``: what another law would have commanded on these measurements.
 
 The recorded ``sensors`` run open loop through the flux estimator and the chosen law (gains
 and estimator settings from the bag's scenario, ``-p`` overrides on top); the new bag holds the
