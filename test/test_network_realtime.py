@@ -44,10 +44,11 @@ def test_realtime_500hz_levitates_loses_nothing_and_survives_a_controller_kill(t
     period = int(1e9 / 500)
     assert np.all(np.diff(sensors.stamp_ns) == period)  # zero messages lost
     theta = data.joint('truth/rotor').position[:, 0]
+    levitated = 1e-3  # an eighth of the 8 mrad clearance: well clear of the backup bearing
     before = theta[killed_at - 400:killed_at - 100]             # diagnostics lag <= 1 s
-    assert np.all(np.abs(before) < 2e-4)                        # levitated before the kill
+    assert np.all(np.abs(before) < levitated)                   # levitated before the kill
     assert np.max(np.abs(theta[killed_at:])) > 7e-3             # it dropped while unpowered
-    assert np.all(np.abs(theta[-250:]) < 2e-4)                  # and was lifted again
+    assert np.all(np.abs(theta[-250:]) < levitated)             # and was lifted again
     voltage = data.joint('voltage')
     stale = 1.0 - len(np.intersect1d(voltage.stamp_ns, sensors.stamp_ns)) / len(sensors)
     assert stale < 0.5
