@@ -3,7 +3,8 @@
 
 Raw bytes are published (no decode on the hot path). Parameters: ``bag``, ``rate`` (speed
 factor), ``loop``, ``topics`` (subset), ``start_offset`` [s], ``duration`` [s] (0 = to the
-end), ``publish_clock`` and ``paused`` (pause/resume at runtime).
+end), ``publish_clock``, ``paused`` (pause/resume at runtime) and ``wait_for_subscribers``.
+After the last message the node exits, as ``ros2 bag play`` does (``loop`` plays again).
 """
 
 import time
@@ -12,8 +13,9 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from .common import LOOP_QOS, run_node
+from .common import LATCHED_QOS, LOOP_QOS, run_node
 from .recorder import message_class
+from ..core.bag import topics as T
 from ..core.bag.reader import BagError
 from ..core.params import ParameterError
 
@@ -37,6 +39,9 @@ class PlayerNode(Node):
         duration = p('duration', 0.0, 'play this long [s] (0 = to the end)')
         self.clock = p('publish_clock', False, 'publish /clock from the bag time')
         self.paused = p('paused', False, 'pause playback', False)
+        self.wait_subscribers = p('wait_for_subscribers', 0, 'start once every topic has this '
+                                  'many subscribers (0 = at once)')
+        self.ready_since = None
         if not path:
             raise ParameterError('parameter bag is required')
         try:
@@ -54,8 +59,9 @@ class PlayerNode(Node):
                          for conn, stamp, data in reader.messages(connections=conns)
                          if stamp >= start and (stop is None or stamp < stop)]
         reader.close()
-        self.pubs = {c.topic: self.create_publisher(message_class(c.msgtype), c.topic, LOOP_QOS)
-                     for c in conns}
+        self.pubs = {c.topic: self.create_publisher(
+            message_class(c.msgtype), c.topic,
+            LATCHED_QOS if c.topic == T.bag_topic(T.ACTIVE_LAW) else LOOP_QOS) for c in conns}
         self.pub_clock = self.create_publisher(Clock, '/clock', LOOP_QOS) if self.clock else None
         self.index = 0
         self.origin = None
@@ -73,8 +79,18 @@ class PlayerNode(Node):
                 self.origin = None  # re-anchor the timing at the next message
         return SetParametersResult(successful=True)
 
+    def ready(self):
+        """Whether every topic has its subscribers (then 0.5 s for the pairs to match)."""
+        if not self.wait_subscribers:
+            return True
+        if all(p.get_subscription_count() >= self.wait_subscribers for p in self.pubs.values()):
+            self.ready_since = self.ready_since or time.monotonic()
+            return time.monotonic() - self.ready_since > 0.5
+        self.ready_since = None
+        return False
+
     def tick(self):
-        if self.paused or self.finished:
+        if self.paused or self.finished or not self.ready():
             return
         while self.index < len(self.messages):
             stamp, topic, data = self.messages[self.index]

@@ -6,7 +6,8 @@ the Jazzy type store, so the bag opens in ``ros2 bag info/play``, Foxglove and P
 ``topics`` empty records the loop topics plus ``/parameter_events``, ``/diagnostics`` and
 ``/clock``; ``['*']`` records every topic discovered while it runs. mcap by default (flushed
 as it goes), sqlite3 on request (committed at close). The bag is finalized on SIGINT and
-SIGTERM. Bag time is the receive time (system clock) of each message.
+SIGTERM. Bag time is the receive time (system clock) of each message. ``max_bag_size`` and
+``max_bag_duration`` split the recording into complete bags ``<path>``, ``<path>_1``, ...
 """
 
 import importlib
@@ -43,8 +44,20 @@ class RecorderNode(Node):
             description="topics to record (empty: loop topics; '*': all)",
             read_only=True)).value
         topics = [t for t in topics if t]
+        self.max_bytes = self.declare_parameter('max_bag_size', 0, ParameterDescriptor(
+            description='split: start the next bag after this many bytes [B] (0 = never)',
+            read_only=True)).value
+        self.max_seconds = self.declare_parameter('max_bag_duration', 0.0, ParameterDescriptor(
+            description='split: start the next bag after this long [s] (0 = never)',
+            read_only=True)).value
+        self.storage = storage
         self.store = typestore()
+        self.part = 0
+        self.bags = [self.path]
         self.writer = open_writer(self.path, storage)
+        self.opened = time.monotonic()
+        self.written = 0
+        self.types = {}
         self.connections = {}
         self.counts = {}
         self.every = topics == ['*']
@@ -69,8 +82,9 @@ class RecorderNode(Node):
         """Open a raw subscription and its bag connection."""
         if topic in self.connections:
             return
-        conn = self.writer.add_connection(topic, msgtype, typestore=self.store)
-        self.connections[topic] = conn
+        self.types[topic] = msgtype
+        self.connections[topic] = self.writer.add_connection(topic, msgtype,
+                                                             typestore=self.store)
         self.counts[topic] = 0
         if topic == '/parameter_events':
             qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -82,11 +96,28 @@ class RecorderNode(Node):
         else:
             qos = LOOP_QOS
 
-        def write(data, conn=conn, topic=topic):
-            self.writer.write(conn, time.time_ns(), data)
+        def write(data, topic=topic):
+            if self.writer is None:
+                return
+            self.writer.write(self.connections[topic], time.time_ns(), data)
             self.counts[topic] += 1
+            self.written += len(data)
+            if ((self.max_bytes and self.written >= self.max_bytes)
+                    or (self.max_seconds and time.monotonic() - self.opened >= self.max_seconds)):
+                self.split()
 
         self.create_subscription(message_class(msgtype), topic, write, qos, raw=True)
+
+    def split(self):
+        """Close this bag and go on in ``<path>_<n>`` (each part a complete bag)."""
+        self.writer.close()
+        self.part += 1
+        path = f'{self.path}_{self.part}'
+        self.bags.append(path)
+        self.writer = open_writer(path, self.storage)
+        self.connections = {t: self.writer.add_connection(t, ty, typestore=self.store)
+                            for t, ty in self.types.items()}
+        self.opened, self.written = time.monotonic(), 0
 
     def discover(self):
         """Subscribe to topics that appeared (``'*'``) or whose type is now known."""
@@ -108,8 +139,8 @@ class RecorderNode(Node):
         if self.writer is not None:
             self.writer.close()
             self.writer = None
-            print(f'recorder: bag {self.path} closed ({sum(self.counts.values())} messages)',
-                  flush=True)
+            print(f'recorder: bag {", ".join(self.bags)} closed '
+                  f'({sum(self.counts.values())} messages)', flush=True)
 
 
 def main(args=None):

@@ -11,6 +11,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from sensor_msgs.msg import JointState
 
 from ..nodes.common import LOOP_QOS, make_executor
@@ -27,7 +28,7 @@ def relay(index):
     try:
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
-    except Exception:  # shutdown by signal
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         rclpy.try_shutdown()

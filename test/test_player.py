@@ -1,0 +1,117 @@
+"""
+Player and recorder: round trip, timing fidelity, and bags written by another tool.
+
+Real processes on this session's own ROS domains (localhost discovery); bounded waits; every
+process ended by its PID.
+"""
+
+import subprocess
+
+import numpy as np
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from amb_ros.core.bag.reader import read_bag
+from amb_ros.core.bag.writer import write_run
+from amb_ros.core.metrics import analyze
+from amb_ros.tools.launcher import executable, stop
+from rosnet import BASE_DOMAIN, isolate
+
+isolate()
+
+
+def env_for(offset):
+    import os
+    return dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + offset),
+                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+
+
+def raw_messages(bag, topic):
+    """The serialized messages of one topic, in bag order."""
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        return [bytes(data) for _, _, data in reader.messages(connections=conns)]
+
+
+def play_into_recorder(bag, out, env, extra=()):
+    """Record what the player plays of ``bag`` into ``out``; return when playback ended."""
+    recorder = subprocess.Popen(executable('recorder') + ['--ros-args', '-p', f'path:={out}'],
+                                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    try:
+        player = subprocess.Popen(executable('player') + [
+            '--ros-args', '-p', f'bag:={bag}', '-p', 'wait_for_subscribers:=1', *extra],
+            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+        try:
+            assert player.wait(120) == 0
+        finally:
+            stop(player)
+    finally:
+        stop(recorder)
+
+
+def test_round_trip_keeps_every_message_its_bytes_and_timing(run_scenario, tmp_path):
+    run = run_scenario('baloh_beam_product_sine', 0.3, '/**.rate_hz:=1000.0')
+    original = write_run(run, tmp_path / 'original')
+    copy = tmp_path / 'copy'
+    play_into_recorder(original, copy, env_for(4))
+    a, b = read_bag(original), read_bag(copy)
+    for topic in ('/sensors', '/voltage', '/flux', '/truth/rotor', '/truth/coils'):
+        ja, jb = a.joints[topic], b.joints[topic]
+        assert len(jb) == len(ja), topic                        # nothing dropped
+        assert np.array_equal(jb.stamp_ns, ja.stamp_ns), topic  # nor reordered
+        assert np.array_equal(jb.position, ja.position) and np.array_equal(jb.effort, ja.effort)
+    assert raw_messages(copy, '/sensors') == raw_messages(original, '/sensors')  # the bytes
+    # timing fidelity at rate 1.0: recorded intervals against the original ones
+    err = np.abs(np.diff(b.joints['/sensors'].bag_ns) - np.diff(a.joints['/sensors'].bag_ns))
+    p50, p99 = np.percentile(err, [50, 99]) * 1e-3
+    print(f'player timing error: p50 {p50:.0f} us, p99 {p99:.0f} us')
+    assert p50 < 500.0 and p99 < 5000.0
+
+
+def test_a_bag_written_by_another_tool_plays_and_analyzes(tmp_path):
+    store = get_typestore(Stores.ROS2_JAZZY)
+    ty = store.types
+    foreign = tmp_path / 'foreign'
+    writer = Writer(foreign, version=8, storage_plugin=StoragePlugin.SQLITE3)
+    writer.open()
+    conn = writer.add_connection('/sensors', 'sensor_msgs/msg/JointState', typestore=store)
+    for k in range(200):
+        stamp = 1_000_000_000 + k * 1_000_000
+        msg = ty['sensor_msgs/msg/JointState'](
+            header=ty['std_msgs/msg/Header'](
+                stamp=ty['builtin_interfaces/msg/Time'](sec=stamp // 10**9,
+                                                        nanosec=stamp % 10**9),
+                frame_id='beam'),
+            name=['A1', 'A2'], position=np.array([5e-4, 5e-4]),
+            velocity=np.array([0.0, 0.0]), effort=np.array([1.0, 2.0]))
+        writer.write(conn, stamp, store.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
+    writer.close()
+    metrics = analyze(read_bag(foreign))
+    assert metrics['model'] == 'beam' and metrics['samples'] == 200
+    assert metrics['copper_loss_mean_W'] == np.float64(1.0 * (1.0 + 4.0))
+    copy = tmp_path / 'copy'
+    play_into_recorder(foreign, copy, env_for(3))
+    assert read_bag(copy).counts['/sensors'] == 200
+
+
+def test_recorder_splits_by_size_into_complete_bags(run_scenario, tmp_path):
+    original = write_run(run_scenario('baloh_beam_product_sine', 0.3, '/**.rate_hz:=1000.0'),
+                         tmp_path / 'original')
+    recorder_out = tmp_path / 'parts'
+    env = env_for(2)
+    recorder = subprocess.Popen(executable('recorder') + [
+        '--ros-args', '-p', f'path:={recorder_out}', '-p', 'max_bag_size:=20000',
+        '-p', 'topics:=[/sensors]'], env=env, stdout=subprocess.DEVNULL,
+        stderr=subprocess.STDOUT)
+    try:
+        player = subprocess.Popen(executable('player') + [
+            '--ros-args', '-p', f'bag:={original}', '-p', 'wait_for_subscribers:=1',
+            '-p', 'topics:=[/sensors]'], env=env, stdout=subprocess.DEVNULL,
+            stderr=subprocess.STDOUT)
+        assert player.wait(120) == 0
+    finally:
+        stop(recorder)
+    parts = sorted(tmp_path.glob('parts*'), key=lambda p: (len(p.name), p.name))
+    assert len(parts) > 1
+    counts = [read_bag(p).counts['/sensors'] for p in parts]  # every part opens on its own
+    assert sum(counts) == 300
