@@ -27,7 +27,7 @@ def env_for(offset):
 
 
 def raw_messages(bag, topic):
-    """The serialized messages of one topic, in bag order."""
+    """Return the serialized messages of one topic, in bag order."""
     with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic == topic]
         return [bytes(data) for _, _, data in reader.messages(connections=conns)]
