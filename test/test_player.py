@@ -5,7 +5,11 @@ Real processes on this session's own ROS domains (localhost discovery); bounded 
 process ended by its PID.
 """
 
+import os
+import signal
 import subprocess
+import sys
+import time
 
 import numpy as np
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
@@ -21,7 +25,7 @@ isolate()
 
 
 def env_for(offset):
-    import os
+    """Environment of processes on this session's domain ``BASE_DOMAIN + offset``."""
     return dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + offset),
                 ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
 
@@ -115,3 +119,33 @@ def test_recorder_splits_by_size_into_complete_bags(run_scenario, tmp_path):
     assert len(parts) > 1
     counts = [read_bag(p).counts['/sensors'] for p in parts]  # every part opens on its own
     assert sum(counts) == 300
+
+
+def test_a_killed_mcap_recording_is_recovered_up_to_the_last_chunk(run_scenario, tmp_path):
+    run = run_scenario('baloh_beam_product_sine', 1.5, '/**.rate_hz:=1000.0')
+    original = write_run(run, tmp_path / 'original')
+    env = env_for(1)
+    killed = tmp_path / 'killed'
+    recorder = subprocess.Popen(executable('recorder') + ['--ros-args', '-p', f'path:={killed}'],
+                                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    try:
+        player = subprocess.Popen(executable('player') + [
+            '--ros-args', '-p', f'bag:={original}', '-p', 'wait_for_subscribers:=1'],
+            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+        assert player.wait(120) == 0
+        time.sleep(1.5)  # one flush period
+    finally:
+        recorder.send_signal(signal.SIGKILL)
+        recorder.wait(10)
+    assert not (killed / 'metadata.yaml').exists()
+    analyze_out = subprocess.run([sys.executable, '-m', 'amb_ros.tools.cli', 'analyze',
+                                  str(killed)], capture_output=True, text=True)
+    assert analyze_out.returncode == 2 and 'amb recover' in analyze_out.stderr
+    out = subprocess.run([sys.executable, '-m', 'amb_ros.tools.cli', 'recover', str(killed)],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    recovered = raw_messages(tmp_path / 'killed_recovered', '/sensors')
+    expected = raw_messages(original, '/sensors')
+    print(f'recovered {len(recovered)} of {len(expected)} sensor messages after kill -9')
+    assert 0 < len(recovered) <= len(expected)
+    assert recovered == expected[:len(recovered)]  # everything up to the last flushed chunk

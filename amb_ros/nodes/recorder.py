@@ -76,6 +76,7 @@ class RecorderNode(Node):
         self.pending = {t for t, ty in wanted.items() if not ty}
         if self.every or self.pending:
             self.create_timer(0.5, self.discover)
+        self.create_timer(1.0, self.flush)
         Diagnostics(self, self.status)
 
     def subscribe(self, topic, msgtype):
@@ -118,6 +119,12 @@ class RecorderNode(Node):
         self.connections = {t: self.writer.add_connection(t, ty, typestore=self.store)
                             for t, ty in self.types.items()}
         self.opened, self.written = time.monotonic(), 0
+
+    def flush(self):
+        """Push completed mcap chunks to disk, so a kill -9 loses at most the open chunk."""
+        bio = getattr(getattr(self.writer, 'storage', None), 'bio', None)
+        if bio is not None:
+            bio.flush()
 
     def discover(self):
         """Subscribe to topics that appeared (``'*'``) or whose type is now known."""

@@ -159,6 +159,16 @@ def cmd_replay(args):
     return replay_main(args)
 
 
+def cmd_recover(args):
+    from ..core.bag.recover import recover
+    try:
+        out, count = recover(args.bag, args.out)
+    except (ValueError, OSError) as err:
+        return _fail('recover', err)
+    print(f'recovered {count} messages into {out}')
+    return 0
+
+
 def cmd_param(args):
     from .param_client import main as param_main
     return param_main(args)
@@ -213,6 +223,11 @@ def build_parser():
     p.add_argument('-p', dest='param', action='append', default=[],
                    metavar='NODE.PARAM:=VALUE', help='parameter override')
     p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser('recover', help='rebuild a killed mcap recording into a bag')
+    p.add_argument('bag')
+    p.add_argument('--out', help='new bag folder (default <bag>_recovered)')
+    p.set_defaults(func=cmd_recover)
 
     p = sub.add_parser('bench', help='performance benchmarks (ratios side by side)')
     p.add_argument('--quick', action='store_true', help='shorter runs')

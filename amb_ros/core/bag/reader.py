@@ -71,6 +71,9 @@ class BagData:
 def _metadata(path):
     meta = path / 'metadata.yaml'
     if not meta.is_file():
+        if any(path.glob('*.mcap')):
+            raise BagError(f'{path}: no metadata.yaml (a killed recording?); '
+                           f'"amb recover {path}" rebuilds it from the mcap file')
         raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml)')
     try:
         info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']

@@ -1,0 +1,137 @@
+"""
+Recover an mcap bag whose recorder was killed (``kill -9``): no footer, no metadata.yaml.
+
+rosbags' mcap writer collects messages in chunks of 1 MiB and writes each chunk whole, with the
+schemas and channels in the first one. After a kill the file holds the header and every chunk
+completed so far; this module reads those records in order until the file ends (a torn chunk
+is dropped) and writes them into a complete bag. So a killed mcap recording loses at most its
+last 1 MiB. (rosbags' sqlite3 writer commits only at close: a killed sqlite3 recording loses
+everything; use mcap for long runs.)
+"""
+
+import struct
+from pathlib import Path
+
+from .writer import open_writer, typestore
+
+MAGIC = b'\x89MCAP0\r\n'
+_U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
+
+
+class _Buffer:
+    def __init__(self, data):
+        self.data, self.pos = memoryview(data), 0
+
+    def take(self, n):
+        if self.pos + n > len(self.data):
+            raise EOFError
+        out = self.data[self.pos:self.pos + n]
+        self.pos += n
+        return out
+
+    def u16(self):
+        return _U16.unpack(self.take(2))[0]
+
+    def u32(self):
+        return _U32.unpack(self.take(4))[0]
+
+    def u64(self):
+        return _U64.unpack(self.take(8))[0]
+
+    def string(self):
+        return bytes(self.take(self.u32())).decode()
+
+    def done(self):
+        return self.pos >= len(self.data)
+
+
+def _records(buf):
+    """Yield ``(opcode, content)`` until the data ends or a record is torn."""
+    while not buf.done():
+        try:
+            opcode = buf.take(1)[0]
+            content = buf.take(buf.u64())
+        except EOFError:
+            return
+        yield opcode, content
+
+
+def read_mcap_records(path):
+    """
+    Read the schemas, channels and messages of a (possibly truncated) rosbags mcap file.
+
+    Returns
+    -------
+    channels : dict of int to (str, str)
+        Channel id -> (topic, message type).
+    messages : list of (int, int, bytes)
+        ``(channel id, log time [ns], serialized message)`` in file order.
+
+    """
+    data = Path(path).read_bytes()
+    if not data.startswith(MAGIC):
+        raise ValueError(f'{path}: not an mcap file')
+    schemas, channels, messages = {}, {}, []
+
+    def visit(records):
+        for opcode, content in records:
+            body = _Buffer(content)
+            if opcode == 0x03:    # schema
+                sid = body.u16()
+                schemas[sid] = body.string()
+            elif opcode == 0x04:  # channel
+                cid, sid = body.u16(), body.u16()
+                channels[cid] = (body.string(), schemas.get(sid, ''))
+            elif opcode == 0x05:  # message
+                cid = body.u16()
+                body.u32()
+                log_time = body.u64()
+                body.u64()
+                messages.append((cid, log_time, bytes(body.data[body.pos:])))
+            elif opcode == 0x06:  # chunk
+                body.u64(), body.u64(), body.u64(), body.u32()
+                if body.string():
+                    raise ValueError('compressed chunks are not recovered')
+                inner = body.take(body.u64())
+                visit(_records(_Buffer(inner)))
+
+    visit(_records(_Buffer(data[len(MAGIC):])))
+    return channels, messages
+
+
+def recover(bag, out=None):
+    """
+    Rebuild a complete bag from the mcap file of a killed recording.
+
+    Parameters
+    ----------
+    bag : str or Path
+        The bag folder (with its ``.mcap`` file and no metadata).
+    out : str or Path, optional
+        New bag folder (default ``<bag>_recovered``).
+
+    Returns
+    -------
+    Path
+        The recovered bag.
+    int
+        Messages recovered.
+
+    """
+    bag = Path(bag)
+    files = sorted(bag.glob('*.mcap'))
+    if not files:
+        raise ValueError(f'{bag}: no mcap file to recover')
+    channels, messages = read_mcap_records(files[0])
+    out = Path(out) if out else bag.parent / f'{bag.name}_recovered'
+    store = typestore()
+    writer = open_writer(out)
+    try:
+        conns = {cid: writer.add_connection(topic, msgtype, typestore=store)
+                 for cid, (topic, msgtype) in channels.items() if msgtype in store.types}
+        for cid, stamp, payload in messages:
+            if cid in conns:
+                writer.write(conns[cid], stamp, payload)
+    finally:
+        writer.close()
+    return out, len(messages)
