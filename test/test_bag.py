@@ -137,3 +137,44 @@ def test_replay_through_the_same_law_reproduces_and_another_law_differs(tmp_path
     assert np.all(np.isfinite(replayed)) and np.abs(replayed).max() < 1e4
     assert other['shadow_rms_difference']['pid'] > 0.01 * np.sqrt(np.mean(recorded ** 2))
     assert cli('replay', str(tmp_path / 'nothing'), '--law', 'pid').returncode == 2
+
+
+def test_csv_has_one_column_per_named_channel(run_scenario, tmp_path):
+    from amb_ros.tools.export import export_csv
+    bag = write_run(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'bag')
+    files = {p.name: p for p in export_csv(read_bag(bag), tmp_path / 'csv')}
+    header = files['sensors.csv'].read_text().splitlines()[0].split(',')
+    assert header == ['stamp_s', 'bag_time_s', 'A1.position', 'A2.position', 'A1.velocity',
+                      'A2.velocity', 'A1.effort', 'A2.effort']
+    rows = np.loadtxt(files['sensors.csv'], delimiter=',', skiprows=1)
+    assert rows.shape == (100, 8)
+
+
+def test_undecodable_type_is_skipped_and_named(tmp_path):
+    from rosbags.rosbag2 import Writer as RawWriter
+    from rosbags.typesys import get_types_from_msg
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg('float64 x', 'my_pkg/msg/Odd'))
+    bag = tmp_path / 'odd'
+    writer = RawWriter(bag, version=9)
+    writer.open()
+    conn = writer.add_connection('/odd', 'my_pkg/msg/Odd', typestore=store)
+    writer.write(conn, 1, store.serialize_cdr(store.types['my_pkg/msg/Odd'](x=1.0),
+                                              'my_pkg/msg/Odd'))
+    writer.close()
+    data = read_bag(bag)
+    assert data.skipped and '/odd' in data.skipped[0]
+    out = subprocess.run([sys.executable, '-m', 'amb_ros.tools.cli', 'analyze', str(bag)],
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
+    assert '/odd (my_pkg/msg/Odd)' in out.stderr and 'Traceback' not in out.stderr
+
+
+def test_player_refuses_a_topic_that_is_not_in_the_bag(run_scenario, tmp_path):
+    from amb_ros.tools.launcher import executable
+    bag = write_run(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'bag')
+    out = subprocess.run(executable('player') + ['--ros-args', '-p', f'bag:={bag}', '-p',
+                                                 'topics:=[/nothing]'],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert 'not in the bag: /nothing' in out.stdout and 'Traceback' not in out.stdout + out.stderr

@@ -62,3 +62,10 @@ def test_loop_timing_counts_stale_steps_and_latency():
     out = loop_timing(sensors, sensor_bag, volt_stamps, volt_bag)
     assert out['stale_steps'] == 2 and out['stale_fraction'] == pytest.approx(2 / 9)
     assert out['loop_latency_us_p50'] == pytest.approx(200.0)
+
+
+def test_missing_samples_are_counted_from_the_stamps():
+    from amb_ros.core.metrics import stamp_gaps
+    stamps = np.arange(100) * 1000
+    assert stamp_gaps(stamps) == 0
+    assert stamp_gaps(np.delete(stamps, [10, 11, 50])) == 3

@@ -150,6 +150,25 @@ def loop_timing(sensor_stamps, sensor_bag, voltage_stamps, voltage_bag):
     return out
 
 
+def topic_rates(data):
+    """Mean message rate of every JointState topic from its stamps [Hz]."""
+    rates = {}
+    for topic, series in sorted(data.joints.items()):
+        if len(series) > 1 and series.stamp_ns[-1] > series.stamp_ns[0]:
+            span = (series.stamp_ns[-1] - series.stamp_ns[0]) * 1e-9
+            rates[topic] = (len(series) - 1) / span
+    return rates
+
+
+def stamp_gaps(stamps):
+    """Samples missing from a stamp sequence (intervals longer than 1.5 median periods)."""
+    if len(stamps) < 3:
+        return 0
+    steps = np.diff(stamps)
+    period = np.median(steps)
+    return int(np.sum(np.round(steps[steps > 1.5 * period] / period) - 1))
+
+
 def _match(stamps_a, stamps_b):
     """Return the indices into a and b of the common stamps."""
     common, ia, ib = np.intersect1d(stamps_a, stamps_b, return_indices=True)
@@ -172,7 +191,8 @@ def analyze(data):
 
     """
     sensors = data.joint(T.SENSORS)
-    out = {'bag': str(data.path), 'messages_per_topic': dict(sorted(data.counts.items()))}
+    out = {'bag': str(data.path), 'messages_per_topic': dict(sorted(data.counts.items())),
+           'rate_per_topic_hz': topic_rates(data)}
     if data.skipped:
         out['skipped'] = list(data.skipped)
     if sensors is None or len(sensors) == 0:
@@ -183,7 +203,8 @@ def analyze(data):
     t = (sensors.stamp_ns - sensors.stamp_ns[0]) * 1e-9
     period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     out.update(model=model, scenario=data.custom.get('scenario'),
-               samples=len(sensors), duration_s=float(t[-1] + period))
+               samples=len(sensors), duration_s=float(t[-1] + period),
+               missing_samples=stamp_gaps(sensors.stamp_ns))
     out.update(_motion(data, plant, sensors, t))
     out.update(_magnetics(data, plant, sensors))
     voltage = data.joint(T.VOLTAGE)

@@ -5,6 +5,7 @@ Sections (``--only``): ``sim`` (real-time factor of amb sim per scenario, with a
 bag, and a profile of where the time goes), ``laws`` (compute time per sample of each law
 against the PID on the same rig, and of each plant step against the beam), ``bag`` (the CDR
 codec against rosbags' serializer; the bag writer against rosbags' Writer fed directly),
+``analyze`` (a 60 s, 1 kHz bag against rosbags' deserializer),
 ``network`` (lockstep steps/s of the node network against a bare rclpy echo chain over the
 same processes; realtime stale fraction and latency at 500 Hz, 1 kHz and 2 kHz).
 """
@@ -149,6 +150,30 @@ def bench_bag(count):
                   f'({mb / t_d:6.1f} MB/s) -> {t_d / t_o:.2f} of the limit')
 
 
+def bench_analyze(seconds):
+    """``amb analyze`` of a long 1 kHz bag, against deserializing it with rosbags alone."""
+    from rosbags.highlevel import AnyReader
+    from ..core.bag.reader import read_bag
+    from ..core.metrics import analyze
+    scenario = Scenario.load('baloh_beam_product_sine').override(['/**.rate_hz:=1000.0'])
+    run = simulate(scenario, seconds)
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = write_run(run, Path(tmp) / 'long')
+        _, t_ours = _timed(lambda: analyze(read_bag(bag)))
+        store = typestore()
+
+        def rosbags_only():
+            with AnyReader([bag], default_typestore=store) as reader:
+                for conn, _, raw in reader.messages():
+                    reader.deserialize(raw, conn.msgtype)
+
+        _, t_ref = _timed(rosbags_only)
+    print(f'\n## amb analyze of a {seconds:g} s bag at 1 kHz (all loop topics; target < 3 s '
+          'for 60 s)')
+    print(f'read + metrics {t_ours:.2f} s; rosbags deserialize alone {t_ref:.2f} s '
+          f'-> {t_ref / t_ours:.1f}x faster')
+
+
 def _echo_chain(hops, count, env):
     relays = [subprocess.Popen([sys.executable, '-m', 'amb_ros.tools.echo_chain', 'relay',
                                 str(i)], env=env) for i in range(hops)]
@@ -216,13 +241,15 @@ def bench_network(quick):
 
 def main(args):
     """Run the selected sections."""
-    sections = args.only or ['sim', 'laws', 'bag', 'network']
+    sections = args.only or ['sim', 'laws', 'bag', 'analyze', 'network']
     if 'sim' in sections:
         bench_sim(0.05 if args.quick else 0.2)
     if 'laws' in sections:
         bench_laws(200 if args.quick else 2000)
     if 'bag' in sections:
         bench_bag(2000 if args.quick else 20000)
+    if 'analyze' in sections:
+        bench_analyze(6.0 if args.quick else 60.0)
     if 'network' in sections:
         bench_network(args.quick)
     return 0

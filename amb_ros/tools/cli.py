@@ -23,10 +23,10 @@ def _fail(command, message):
 def _flatten(metrics):
     flat = {}
     for key, value in metrics.items():
-        if isinstance(value, dict) and key != 'messages_per_topic':
+        if isinstance(value, dict) and key not in ('messages_per_topic', 'rate_per_topic_hz'):
             for sub, v in value.items():
                 flat[f'{key}.{sub}'] = v
-        elif key not in ('messages_per_topic', 'skipped', 'bag'):
+        elif key not in ('messages_per_topic', 'rate_per_topic_hz', 'skipped', 'bag'):
             flat[key] = value
     return flat
 
@@ -113,12 +113,15 @@ def cmd_analyze(args):
             data = read_bag(path)
         except BagError as err:
             return _fail('analyze', err)
-        for note in data.skipped:
-            print(f'amb analyze: skipped {note}', file=sys.stderr)
         try:
-            results.append(analyze(data))
+            result = analyze(data)
         except (ParameterError, ValueError) as err:
             return _fail('analyze', f'{path}: {err}')
+        if 'error' in result:
+            return _fail('analyze', '; '.join([f'{path}: {result["error"]}'] + data.skipped))
+        for note in data.skipped:
+            print(f'amb analyze: skipped {note}', file=sys.stderr)
+        results.append(result)
         datasets.append(data)
     if args.json:
         for r in results:
@@ -232,7 +235,7 @@ def build_parser():
     p = sub.add_parser('bench', help='performance benchmarks (ratios side by side)')
     p.add_argument('--quick', action='store_true', help='shorter runs')
     p.add_argument('--only', action='append', default=[],
-                   help='sections: sim, laws, bag, network')
+                   help='sections: sim, laws, bag, analyze, network')
     p.set_defaults(func=cmd_bench)
     return parser
 

@@ -117,6 +117,42 @@ def decode_joint_state(data):
         raise ValueError(f'truncated message: {err}') from None
 
 
+def joint_state_layout(data):
+    """
+    Byte offsets of the three float arrays of a serialized JointState.
+
+    Returns
+    -------
+    list of (int, int)
+        ``(offset, count)`` of position, velocity and effort, from the start of ``data``
+        (encapsulation header included).
+
+    """
+    payload = memoryview(data)[4:]
+    offset = 8
+    for _ in range(1):  # frame_id
+        offset += _pad(offset, 4)
+        (n,) = _U32.unpack_from(payload, offset)
+        offset += 4 + n
+    offset += _pad(offset, 4)
+    (count,) = _U32.unpack_from(payload, offset)
+    offset += 4
+    for _ in range(count):
+        offset += _pad(offset, 4)
+        (n,) = _U32.unpack_from(payload, offset)
+        offset += 4 + n
+    layout = []
+    for _ in range(3):
+        offset += _pad(offset, 4)
+        (n,) = _U32.unpack_from(payload, offset)
+        offset += 4
+        if n:
+            offset += _pad(offset, 8)
+        layout.append((offset + 4, n))
+        offset += 8 * n
+    return layout
+
+
 def _decode(buf):
     if len(buf) < 16 or bytes(buf[:2]) != b'\x00\x01':
         raise ValueError('not a little-endian CDR message')

@@ -15,7 +15,7 @@ import yaml
 from rosbags.rosbag2 import Reader
 
 from . import topics as T
-from .cdr import decode_joint_state
+from .cdr import decode_joint_state, joint_state_layout
 from .writer import typestore
 
 
@@ -124,21 +124,21 @@ def read_bag(path, topics=None):
     wanted = None if topics is None else {T.bag_topic(t) for t in topics}
     store = typestore()
     try:
-        with Reader(path) as reader:
-            available = {c.topic for c in reader.connections}
-            if wanted is not None and wanted - available:
-                missing = ', '.join(sorted(wanted - available))
-                raise BagError(f'{path}: topic(s) not in the bag: {missing}')
-            conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
-            raw = {c.topic: [] for c in conns}
-            types = {c.topic: c.msgtype for c in conns}
-            for conn, stamp, payload in reader.messages(connections=conns):
-                raw[conn.topic].append((stamp, bytes(payload)))
+        raw, types = _read_fast(path) if storage == 'mcap' else _read_rosbags(path)
     except BagError:
         raise
     except Exception as err:  # rosbags raises several types for damaged files
         raise BagError(f'{path}: cannot read the bag ({type(err).__name__}: '
                        f'{str(err).splitlines()[0] if str(err) else "corrupt"})') from None
+    if wanted is not None:
+        missing = wanted - set(raw)
+        if missing:
+            raise BagError(f'{path}: topic(s) not in the bag: {", ".join(sorted(missing))}')
+        raw = {t: m for t, m in raw.items() if t in wanted}
+    listed = _listed_count(path)
+    found = sum(len(m) for m in raw.values())
+    if topics is None and listed is not None and found < listed:
+        data.skipped.append(f'file truncated: {found} of the {listed} messages readable')
     for topic, messages in raw.items():
         data.counts[topic] = len(messages)
         try:
@@ -148,23 +148,75 @@ def read_bag(path, topics=None):
     return data
 
 
+def _listed_count(path):
+    """Message count the metadata promises (None if it says nothing)."""
+    info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    return info.get('message_count')
+
+
+def _read_rosbags(path):
+    """Messages per topic ``[(bag time, bytes)]`` and types, through rosbags' Reader."""
+    with Reader(path) as reader:
+        raw = {c.topic: [] for c in reader.connections}
+        types = {c.topic: c.msgtype for c in reader.connections}
+        for conn, stamp, payload in reader.messages():
+            raw[conn.topic].append((stamp, bytes(payload)))
+    return raw, types
+
+
+def _read_fast(path):
+    """
+    The same from the mcap files directly (rosbags' uncompressed mcap layout).
+
+    About eight times faster than rosbags' Reader, which merges the topics by time; per topic
+    the file order is the time order. Falls back to rosbags for anything else.
+    """
+    from .recover import read_mcap_records
+    info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    if info.get('compression_format') or not info.get('relative_file_paths'):
+        return _read_rosbags(path)
+    raw, types = {}, {}
+    for name in info['relative_file_paths']:
+        try:
+            channels, messages = read_mcap_records(path / name)
+        except ValueError:
+            return _read_rosbags(path)
+        for topic, msgtype in channels.values():
+            raw.setdefault(topic, [])
+            types[topic] = msgtype
+        for cid, stamp, payload in messages:
+            raw[channels[cid][0]].append((stamp, payload))
+    return raw, types
+
+
 def _decode_topic(data, store, topic, msgtype, messages):
     if msgtype == T.JOINT_STATE:
         data.joints[topic] = _joint_series(messages)
     elif msgtype == T.WRENCH:
-        stamps, values = [], []
-        for bag_ns, payload in messages:
-            msg = store.deserialize_cdr(payload, msgtype)
-            w = msg.wrench
-            stamps.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
-            values.append((w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z))
-        data.wrenches[topic] = (np.array(stamps, dtype=np.int64),
-                                np.array(values).reshape(-1, 6))
+        data.wrenches[topic] = _wrench_series(store, messages)
     elif msgtype == T.STRING:
-        data.strings[topic] = [(bag_ns, store.deserialize_cdr(p, msgtype).data)
+        data.strings[topic] = [(bag_ns, store.deserialize_cdr(bytes(p), msgtype).data)
                                for bag_ns, p in messages]
     elif msgtype not in store.types:
         raise ValueError('message type not in the Jazzy type store')
+
+
+def _wrench_series(store, messages):
+    """Stamps [ns] and ``(n, 6)`` force/torque of a WrenchStamped topic."""
+    n = len(messages)
+    if n and all(len(p) == len(messages[0][1]) for _, p in messages):
+        size = len(messages[0][1])  # fixed frame_id: the six doubles end every message
+        raw = np.frombuffer(b''.join(p for _, p in messages), np.uint8).reshape(n, size)
+        stamps = (raw[:, 4:8].copy().view('<i4')[:, 0].astype(np.int64) * 1_000_000_000
+                  + raw[:, 8:12].copy().view('<u4')[:, 0])
+        return stamps, raw[:, size - 48:].copy().view('<f8').reshape(n, 6)
+    stamps, values = [], []
+    for _, payload in messages:
+        msg = store.deserialize_cdr(bytes(payload), T.WRENCH)
+        w = msg.wrench
+        stamps.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
+        values.append((w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z))
+    return np.array(stamps, dtype=np.int64), np.array(values).reshape(-1, 6)
 
 
 def _joint_series(messages):
@@ -174,6 +226,18 @@ def _joint_series(messages):
                            np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)))
     first = decode_joint_state(messages[0][1])
     names, width = first[2], len(first[2])
+    size = len(messages[0][1])
+    if all(len(payload) == size for _, payload in messages):
+        # Fixed names: every message has the same layout; decode all at once.
+        raw = np.frombuffer(b''.join(p for _, p in messages), np.uint8).reshape(n, size)
+        stamps = (raw[:, 4:8].copy().view('<i4')[:, 0].astype(np.int64) * 1_000_000_000
+                  + raw[:, 8:12].copy().view('<u4')[:, 0])
+        arrays = []
+        for offset, count in joint_state_layout(messages[0][1]):
+            block = raw[:, offset:offset + 8 * count].copy()
+            arrays.append(block.view('<f8').reshape(n, count))
+        bag = np.array([b for b, _ in messages], dtype=np.int64)
+        return JointSeries(names, stamps, bag, *arrays, frame_id=first[1])
     stamps = np.zeros(n, dtype=np.int64)
     bag = np.zeros(n, dtype=np.int64)
     arrays = [np.zeros((n, len(first[k]))) for k in (3, 4, 5)]

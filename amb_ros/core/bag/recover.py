@@ -45,15 +45,20 @@ class _Buffer:
         return self.pos >= len(self.data)
 
 
-def _records(buf):
-    """Yield ``(opcode, content)`` until the data ends or a record is torn."""
-    while not buf.done():
-        try:
-            opcode = buf.take(1)[0]
-            content = buf.take(buf.u64())
-        except EOFError:
+_HEAD = struct.Struct('<BQ')
+_MSG = struct.Struct('<HIQ')
+
+
+def _records(data, start, end):
+    """Yield ``(opcode, start, end)`` of each complete record in ``data[start:end]``."""
+    pos = start
+    while pos + 9 <= end:
+        opcode, length = _HEAD.unpack_from(data, pos)
+        body = pos + 9
+        if body + length > end:  # a torn record: the file ends here
             return
-        yield opcode, content
+        yield opcode, body, body + length
+        pos = body + length
 
 
 def read_mcap_records(path):
@@ -71,31 +76,32 @@ def read_mcap_records(path):
     data = Path(path).read_bytes()
     if not data.startswith(MAGIC):
         raise ValueError(f'{path}: not an mcap file')
+    view = memoryview(data)
     schemas, channels, messages = {}, {}, []
 
-    def visit(records):
-        for opcode, content in records:
-            body = _Buffer(content)
-            if opcode == 0x03:    # schema
-                sid = body.u16()
-                schemas[sid] = body.string()
-            elif opcode == 0x04:  # channel
-                cid, sid = body.u16(), body.u16()
-                channels[cid] = (body.string(), schemas.get(sid, ''))
-            elif opcode == 0x05:  # message
-                cid = body.u16()
-                body.u32()
-                log_time = body.u64()
-                body.u64()
-                messages.append((cid, log_time, bytes(body.data[body.pos:])))
-            elif opcode == 0x06:  # chunk
+    def visit(start, end):
+        for opcode, lo, hi in _records(view, start, end):
+            if opcode == 0x05:    # message: channel u16, sequence u32, log time u64, ...
+                cid, _, log_time = _MSG.unpack_from(view, lo)
+                messages.append((cid, log_time, view[lo + 22:hi]))
+            elif opcode == 0x06:  # chunk: times, size, crc, compression, records
+                body = _Buffer(view[lo:hi])
                 body.u64(), body.u64(), body.u64(), body.u32()
                 if body.string():
                     raise ValueError('compressed chunks are not recovered')
-                inner = body.take(body.u64())
-                visit(_records(_Buffer(inner)))
+                size = body.u64()
+                if lo + body.pos + size <= hi:
+                    visit(lo + body.pos, lo + body.pos + size)
+            elif opcode == 0x03:  # schema
+                body = _Buffer(view[lo:hi])
+                sid = body.u16()
+                schemas[sid] = body.string()
+            elif opcode == 0x04:  # channel
+                body = _Buffer(view[lo:hi])
+                cid, sid = body.u16(), body.u16()
+                channels[cid] = (body.string(), schemas.get(sid, ''))
 
-    visit(_records(_Buffer(data[len(MAGIC):])))
+    visit(len(MAGIC), len(data))
     return channels, messages
 
 
