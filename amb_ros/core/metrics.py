@@ -161,7 +161,7 @@ def topic_rates(data):
 
 
 def stamp_gaps(stamps):
-    """Samples missing from a stamp sequence (intervals longer than 1.5 median periods)."""
+    """Count the samples missing from a stamp sequence (gaps over 1.5 median periods)."""
     if len(stamps) < 3:
         return 0
     steps = np.diff(stamps)

@@ -166,7 +166,7 @@ def _read_rosbags(path):
 
 def _read_fast(path):
     """
-    The same from the mcap files directly (rosbags' uncompressed mcap layout).
+    Read the same from the mcap files directly (rosbags' uncompressed mcap layout).
 
     About eight times faster than rosbags' Reader, which merges the topics by time; per topic
     the file order is the time order. Falls back to rosbags for anything else.
