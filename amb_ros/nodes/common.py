@@ -21,6 +21,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 
 from ..core.params import TIMINGS, ParameterError
+from ..core.signals import Measurement
 
 #: Loop topics: reliable, keep-last 100 (a lockstep loop never has more than one in flight;
 #: realtime keeps up to 100 ms at 1 kHz for the recorder).
@@ -202,6 +203,17 @@ def read_joint(msg, names, fields, bounds=None):
             raise BadMessage(f'{field} outside [{low:g}, {high:g}]')
         out.append(values)
     return out
+
+
+def read_sensors(msg, coils):
+    """
+    Validate a ``sensors`` message and return its ``Measurement`` (raises BadMessage).
+
+    Gaps must be finite and within (0, 1 m); rates and currents finite.
+    """
+    gaps, rates, currents = read_joint(msg, coils, ('position', 'velocity', 'effort'),
+                                       {'position': (0.0, 1.0)})
+    return Measurement(stamp_ns(msg), gaps, rates, currents)
 
 
 class Diagnostics:

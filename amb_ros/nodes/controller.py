@@ -16,11 +16,12 @@ from std_msgs.msg import String
 
 from .common import (LATCHED_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter,
                      declare_params, declare_structural, group_changes, joint_state, read_joint,
-                     run_node, stamp_ns)
+                     read_sensors, run_node, stamp_ns)
 from ..core.controller_core import ControllerCore, ControllerParams
 from ..core.laws import LAWS, LawError, laws_for
 from ..core.params import ParameterError
 from ..core.plants import PLANTS, make_plant
+from ..core.reference import ReferenceGenerator
 from ..core.signals import FluxEstimate, Measurement
 
 _CONTROLLER_FIELDS = set(ControllerParams.__dataclass_fields__)
@@ -88,7 +89,6 @@ class ControllerNode(Node):
                     LAWS[law].Gains.from_dict(values)
             if set(own) & {'setpoint', 'setpoint_step', 'setpoint_step_time', 'decay_amplitude',
                            'decay_rate'}:
-                from ..core.reference import ReferenceGenerator
                 ReferenceGenerator(new, self.plant.ndof, core.reference.nominal)
                 self.pending_reference = new
         except (LawError, ParameterError, ValueError) as err:
@@ -112,21 +112,19 @@ class ControllerNode(Node):
 
     def on_sensors(self, msg):
         try:
-            gaps, rates, currents = read_joint(msg, self.plant.COILS,
-                                               ('position', 'velocity', 'effort'),
-                                               {'position': (0.0, 1.0)})
+            meas = read_sensors(msg, self.plant.COILS)
         except BadMessage as err:
             self.counts['rejected'] += 1
             self.get_logger().warn(f'sensors rejected: {err}', throttle_duration_sec=1.0)
             return
-        stamp = stamp_ns(msg)
+        stamp = meas.stamp_ns
         if stamp <= self.last_stamp:
             if stamp == self.last_stamp and self.last_voltage is not None:
                 self.pub_voltage.publish(self.last_voltage)  # a resend: the same answer
             return
         if self.t0 is None:  # the law's time runs from the first sample (realtime stamps
             self.t0 = stamp  # are wall-clock; lockstep starts at 0 either way)
-        self.sensors[stamp] = Measurement(stamp, gaps, rates, currents)
+        self.sensors[stamp] = meas
         self.try_compute(stamp)
 
     def on_flux(self, msg):

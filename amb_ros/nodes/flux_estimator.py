@@ -10,12 +10,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from .common import (LOOP_QOS, BadMessage, Diagnostics, RateMeter, declare_params,
-                     declare_structural, group_changes, joint_state, read_joint, run_node,
-                     stamp_ns)
+                     declare_structural, group_changes, joint_state, read_joint, read_sensors,
+                     run_node, stamp_ns)
 from ..core.estimators import EstimatorParams, FluxEstimator
 from ..core.params import ParameterError
 from ..core.plants import PLANTS, make_plant
-from ..core.signals import Measurement
 
 
 class FluxEstimatorNode(Node):
@@ -70,14 +69,11 @@ class FluxEstimatorNode(Node):
 
     def on_sensors(self, msg):
         try:
-            gaps, rates, currents = read_joint(msg, self.plant.COILS,
-                                               ('position', 'velocity', 'effort'),
-                                               {'position': (0.0, 1.0)})
+            meas = read_sensors(msg, self.plant.COILS)
         except BadMessage as err:
             self.counts['rejected'] += 1
             self.get_logger().warn(f'sensors rejected: {err}', throttle_duration_sec=1.0)
             return
-        meas = Measurement(stamp_ns(msg), gaps, rates, currents)
         if self.last is not None and meas.stamp_ns <= self.last[0]:
             if meas.stamp_ns == self.last[0]:  # a resend: answer the same again
                 self.pub.publish(self.last[1])

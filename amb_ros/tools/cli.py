@@ -67,7 +67,6 @@ def _default_bag(name):
 
 def cmd_sim(args):
     from ..core.bag.writer import write_run
-    from ..core.metrics import analyze
     from ..core.scenario import Scenario
     from ..core.simulation import simulate
     try:
@@ -90,18 +89,24 @@ def cmd_sim(args):
                                            'rig': scenario.rig('plant')})
     except ValueError as err:
         return _fail('sim', err)
+    return report(bag, scenario.name, args)
+
+
+def report(bag, title, args):
+    """Print the metrics of a new bag (table or JSON) and write its report beside it."""
+    from ..core.metrics import analyze
     data = read_bag(bag)
     metrics = analyze(data)
     if args.json:
         print(json.dumps(metrics))
     else:
         print_table([metrics])
-    if not args.no_plot:
-        from .report import overview
-        page = overview(data, bag.parent / f'{bag.name}_report' / 'overview.png', scenario.name)
-        print(f'bag: {bag}\nreport: {page}', file=sys.stderr)
-    else:
+    if args.no_plot:
         print(f'bag: {bag}', file=sys.stderr)
+    else:
+        from .report import overview
+        page = overview(data, bag.parent / f'{bag.name}_report' / 'overview.png', title)
+        print(f'bag: {bag}\nreport: {page}', file=sys.stderr)
     return 0
 
 

@@ -143,10 +143,7 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
 
 def run_network(args):
     """Run a scenario as a node network, then analyze and plot the bag."""
-    from ..core.bag.reader import read_bag
-    from ..core.metrics import analyze
-    from .cli import print_table
-    from .report import overview
+    from .cli import report
     scenario = Scenario.load(args.scenario).override(args.param).validate()
     timing = args.timing or scenario.timing()
     duration = args.duration or scenario.duration()
@@ -175,13 +172,4 @@ def run_network(args):
     if failed or not (bag / 'metadata.yaml').exists():
         raise ValueError(f'node(s) failed: {failed}; see the logs in {log_dir}')
     annotate_bag(bag, scenario)
-    data = read_bag(bag)
-    metrics = analyze(data)
-    if args.json:
-        print(json.dumps(metrics))
-    else:
-        print_table([metrics])
-    if not args.no_plot:
-        page = overview(data, bag.parent / f'{bag.name}_report' / 'overview.png', scenario.name)
-        print(f'bag: {bag}\nreport: {page}', file=sys.stderr)
-    return 0
+    return report(bag, scenario.name, args)

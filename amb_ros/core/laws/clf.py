@@ -98,6 +98,12 @@ class _ZeroBiasClf(Law):
         x2 = self.kappa * qd[0]
         return x1, x2, float(flux.flux[0] - flux.flux[1])
 
+    def _common(self, x1, x2):
+        """``sigma``, ``u0``, ``z`` and ``V0 = z^T P z`` of a state (12), (15), (20)."""
+        sigma, u0 = self.sigma_u0(x1, x2)
+        z = np.array([x1, x2])
+        return sigma, u0, z, float(z @ self.P @ z)
+
     def sigma_u0(self, x1, x2):
         """``sigma`` of (12) and ``u0`` of (20)."""
         sigma = -self.gains.k1 * x1 - self.gains.k2 * x2
@@ -107,9 +113,7 @@ class _ZeroBiasClf(Law):
         """Evaluate the clf V of (18)."""
         g = self.gains
         p = g.p
-        sigma, u0 = self.sigma_u0(x1, x2)
-        z = np.array([x1, x2])
-        v0 = float(z @ self.P @ z)
+        sigma, u0, z, v0 = self._common(x1, x2)
         return (abs(x3) ** (2 * p + 1) / (2 * p + 1) - x3 * spow(u0, 2 * p)
                 + 2 * p / (2 * p + 1) * abs(u0) ** (2 * p + 1) + g.beta * v0 ** g.alpha)
 
@@ -142,9 +146,7 @@ class ClfPraly(_ZeroBiasClf):
         """``u = x3'`` of (19) with the continuous extension at ``x3 = u0``."""
         g = self.gains
         p = g.p
-        sigma, u0 = self.sigma_u0(x1, x2)
-        z = np.array([x1, x2])
-        v0 = float(z @ self.P @ z)
+        sigma, u0, z, v0 = self._common(x1, x2)
         dv0_dx2 = 2.0 * float(self.P[1] @ z)
         d2p = divided_difference(x3, u0, 2 * p)
         d2 = divided_difference(x3, u0, 2)
@@ -165,9 +167,7 @@ class ClfSontag(_ZeroBiasClf):
         """``u`` of (5), in the rationalized form where ``L_f V <= 0``."""
         g = self.gains
         p = g.p
-        sigma, u0 = self.sigma_u0(x1, x2)
-        z = np.array([x1, x2])
-        v0 = float(z @ self.P @ z)
+        sigma, u0, z, v0 = self._common(x1, x2)
         dsigma = np.array([-g.k1, -g.k2])
         dv_dz = p * abs(sigma) ** (p - 1) * (u0 - x3) * dsigma
         if v0 > 0.0:
