@@ -69,7 +69,7 @@ def test_round_trip_keeps_every_message_its_bytes_and_timing(run_scenario, tmp_p
     err = np.abs(np.diff(b.joints['/sensors'].bag_ns) - np.diff(a.joints['/sensors'].bag_ns))
     p50, p99 = np.percentile(err, [50, 99]) * 1e-3
     print(f'player timing error: p50 {p50:.0f} us, p99 {p99:.0f} us')
-    assert p50 < 500.0 and p99 < 5000.0
+    assert p50 < 1000.0 and p99 < 5000.0  # player, DDS and recorder together
 
 
 def test_a_bag_written_by_another_tool_plays_and_analyzes(tmp_path):

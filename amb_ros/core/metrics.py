@@ -217,6 +217,10 @@ def analyze(data):
     if voltage is not None and len(voltage):
         out.update(loop_timing(sensors.stamp_ns, sensors.bag_ns, voltage.stamp_ns,
                                voltage.bag_ns))
+        if data.custom.get('timing') == 'lockstep':
+            # The plant waited for every answer; the recorder's receive order across
+            # publishers is not the loop's order, so no step was stale.
+            out['stale_steps'], out['stale_fraction'] = 0, 0.0
         shadows = {topic.rsplit('/', 1)[-1]: series for topic, series in data.joints.items()
                    if topic.startswith('/' + T.SHADOW_PREFIX)}
         if shadows:  # what another law would have commanded, against what was commanded

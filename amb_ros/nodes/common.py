@@ -23,11 +23,17 @@ from sensor_msgs.msg import JointState
 from ..core.params import TIMINGS, ParameterError
 from ..core.signals import Measurement
 
-#: Loop topics: reliable, keep-last 100 (a lockstep loop never has more than one in flight;
-#: realtime keeps up to 100 ms at 1 kHz for the recorder).
-LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+#: Loop topics: reliable, keep-last 1000. A lockstep loop has one sample in flight; in realtime
+#: the writer's history must cover the recorder's longest stall (a 200 ms pause of a Python
+#: process at 500 Hz is 100 samples, and keep-last 100 lost samples then).
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+#: Subscriptions of the loop nodes: shallow, so a node that fell behind works on the newest
+#: samples instead of a backlog (deep queues made the realtime loop unstable).
+INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -14,7 +14,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from .common import (LATCHED_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter,
+from .common import (INPUT_QOS, LATCHED_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter,
                      declare_params, declare_structural, group_changes, joint_state, read_joint,
                      read_sensors, run_node, stamp_ns)
 from ..core.controller_core import ControllerCore, ControllerParams
@@ -53,8 +53,8 @@ class ControllerNode(Node):
         self.pub_reference = self.create_publisher(JointState, 'reference', LOOP_QOS)
         self.pub_law = self.create_publisher(String, 'controller/active_law', LATCHED_QOS)
         self.pub_shadow = {}
-        self.create_subscription(JointState, 'sensors', self.on_sensors, LOOP_QOS)
-        self.create_subscription(JointState, 'flux', self.on_flux, LOOP_QOS)
+        self.create_subscription(JointState, 'sensors', self.on_sensors, INPUT_QOS)
+        self.create_subscription(JointState, 'flux', self.on_flux, INPUT_QOS)
         self.add_on_set_parameters_callback(self.on_set)
         Diagnostics(self, self.status)
         self.announce()

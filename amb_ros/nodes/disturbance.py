@@ -14,8 +14,8 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from .common import (LOOP_QOS, Diagnostics, declare_params, declare_structural, group_changes,
-                     joint_state, run_node, set_stamp)
+from .common import (INPUT_QOS, LOOP_QOS, Diagnostics, declare_params, declare_structural,
+                     group_changes, joint_state, run_node, set_stamp)
 from ..core.disturbances import DisturbanceGenerator, DisturbanceParams
 from ..core.params import ParameterError
 from ..core.plants import PLANTS
@@ -43,7 +43,7 @@ class DisturbanceNode(Node):
         self.add_on_set_parameters_callback(self.on_set)
         Diagnostics(self, self.status)
         if self.timing == 'lockstep':
-            self.create_subscription(Clock, '/clock', self.on_clock, LOOP_QOS)
+            self.create_subscription(Clock, '/clock', self.on_clock, INPUT_QOS)
         else:
             self.create_timer(self.period_ns * 1e-9, self.on_timer)
 

@@ -9,7 +9,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from .common import (LOOP_QOS, BadMessage, Diagnostics, RateMeter, declare_params,
+from .common import (INPUT_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter, declare_params,
                      declare_structural, group_changes, joint_state, read_joint, read_sensors,
                      run_node, stamp_ns)
 from ..core.estimators import EstimatorParams, FluxEstimator
@@ -39,8 +39,8 @@ class FluxEstimatorNode(Node):
         self.residual = 0.0
         self.rate = RateMeter()
         self.pub = self.create_publisher(JointState, 'flux', LOOP_QOS)
-        self.create_subscription(JointState, 'sensors', self.on_sensors, LOOP_QOS)
-        self.create_subscription(JointState, 'voltage', self.on_voltage, LOOP_QOS)
+        self.create_subscription(JointState, 'sensors', self.on_sensors, INPUT_QOS)
+        self.create_subscription(JointState, 'voltage', self.on_voltage, INPUT_QOS)
         self.add_on_set_parameters_callback(self.on_set)
         Diagnostics(self, self.status)
 

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from .common import (LOOP_QOS, BadMessage, Diagnostics, RateMeter, declare_params,
+from .common import (INPUT_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter, declare_params,
                      declare_structural, group_changes, joint_state, read_joint, run_node,
                      stamp_ns)
 from ..core.params import ParameterError
@@ -76,9 +76,9 @@ class PlantNode(Node):
         self.pub_sensors = self.create_publisher(JointState, 'sensors', LOOP_QOS)
         self.pub_rotor = self.create_publisher(JointState, 'truth/rotor', LOOP_QOS)
         self.pub_coils = self.create_publisher(JointState, 'truth/coils', LOOP_QOS)
-        self.create_subscription(JointState, 'voltage', self.on_voltage, LOOP_QOS)
-        self.create_subscription(WrenchStamped, 'disturbance', self.on_disturbance, LOOP_QOS)
-        self.create_subscription(JointState, 'sensor_injection', self.on_injection, LOOP_QOS)
+        self.create_subscription(JointState, 'voltage', self.on_voltage, INPUT_QOS)
+        self.create_subscription(WrenchStamped, 'disturbance', self.on_disturbance, INPUT_QOS)
+        self.create_subscription(JointState, 'sensor_injection', self.on_injection, INPUT_QOS)
         self.add_on_set_parameters_callback(self.on_set)
         self.diagnostics = Diagnostics(self, self.status)
         if self.timing == 'realtime':

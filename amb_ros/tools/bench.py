@@ -222,7 +222,7 @@ def bench_network(quick):
     env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     steps = 300 if quick else 2000
-    print('\n## network (EventsExecutor, reliable keep-last 100, JointState)')
+    print('\n## network (EventsExecutor, reliable keep-last 1000, JointState)')
     chain = _echo_chain(4, steps, env)
     rate, _ = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], env)
     print(f'lockstep: network {rate:.0f} steps/s, bare echo chain over the same 5 processes '
