@@ -78,7 +78,7 @@ def descriptor(name, default, meta):
     return desc
 
 
-def declare_params(node, cls, prefix='', read_only=False):
+def declare_params(node, cls, prefix='', read_only=False, writable=()):
     """
     Declare every field of a Params class as a ROS parameter; return the values as a dict.
 
@@ -91,12 +91,14 @@ def declare_params(node, cls, prefix='', read_only=False):
     prefix : str
         Name prefix (``'rig.'``, ``'pid.'``).
     read_only : bool
-        Force every field read-only (structural groups such as the rig).
+        Force every field read-only (structural groups such as the rig) ...
+    writable : sequence of str
+        ... except these (the rotor speed of the rig).
 
     """
     values = {}
     for name, default, meta in cls.specs():
-        if read_only:
+        if read_only and name not in writable:
             meta = dict(meta, read_only=True)
         desc = descriptor(prefix + name, default, meta)
         if isinstance(default, tuple) and not default:

@@ -35,7 +35,8 @@ class ControllerNode(Node):
         model, rate, self.timing = declare_structural(self)
         if model not in PLANTS:
             raise ParameterError(f'unknown model {model!r}; valid: {", ".join(PLANTS)}')
-        rig = declare_params(self, PLANTS[model].Rig, 'rig.', read_only=True)
+        rig = declare_params(self, PLANTS[model].Rig, 'rig.', read_only=True,
+                             writable=('rotor_speed',))
         params = ControllerParams.from_dict(declare_params(self, ControllerParams))
         self.plant = make_plant(model, rig)
         gains = {name: declare_params(self, LAWS[name].Gains, name + '.')
@@ -49,6 +50,7 @@ class ControllerNode(Node):
         self.t0 = None
         self.last_voltage = None
         self.pending_reference = None
+        self.pending_speed = None
         self.pub_voltage = self.create_publisher(JointState, 'voltage', LOOP_QOS)
         self.pub_reference = self.create_publisher(JointState, 'reference', LOOP_QOS)
         self.pub_law = self.create_publisher(String, 'controller/active_law', LATCHED_QOS)
@@ -64,6 +66,7 @@ class ControllerNode(Node):
         changes = group_changes(params, '')
         core = self.core
         try:
+            speed = changes.pop('rig.rotor_speed', None)  # speed-dependent laws follow it
             unknown = [k for k in changes if k not in _CONTROLLER_FIELDS
                        and k.split('.')[0] not in LAWS]
             if unknown:
@@ -94,6 +97,8 @@ class ControllerNode(Node):
         except (LawError, ParameterError, ValueError) as err:
             return SetParametersResult(successful=False, reason=str(err))
         # Commit: everything was validated.
+        if speed is not None:
+            self.pending_speed = float(speed)
         for law, values in gains.items():
             core.gains[law] = values
         core.params = new
@@ -157,6 +162,8 @@ class ControllerNode(Node):
         if self.pending_reference is not None:
             core.reference.configure(self.pending_reference)
             self.pending_reference = None
+        if self.pending_speed is not None:
+            self.plant.rotor_speed, self.pending_speed = self.pending_speed, None
         before = core.law.NAME
         switching = core.pending is not None
         stamp = meas.stamp_ns

@@ -37,7 +37,7 @@ class PlantNode(Node):
         cls = PLANTS.get(model)
         if cls is None:
             raise ParameterError(f'unknown model {model!r}; valid: {", ".join(PLANTS)}')
-        rig = declare_params(self, cls.Rig, 'rig.', read_only=True)
+        rig = declare_params(self, cls.Rig, 'rig.', read_only=True, writable=('rotor_speed',))
         self.plant = make_plant(model, rig, options)
         self.runner = PlantRunner(self.plant, rate)
         self.run_steps = self.declare_parameter('run_steps', 0, ParameterDescriptor(
@@ -56,6 +56,7 @@ class PlantNode(Node):
         self.finished = False
         self.exit_code = 0
         self.pending_options = None
+        self.pending_speed = None
         self.counts = {'rejected': 0, 'stale': 0, 'deadline_misses': 0, 'touchdowns': 0,
                        'saturated': 0, 'watchdog_trips': 0}
         self.voltage = None          # latest valid command and its stamp
@@ -149,10 +150,9 @@ class PlantNode(Node):
             self.pending_options = new
         if 'rotor_speed' in rig:
             self.pending_speed = float(rig['rotor_speed'])
-        for key in ('run_steps', 'lockstep_timeout_s', 'voltage_bound'):
-            if key in changes:
-                setattr(self, {'run_steps': 'run_steps', 'lockstep_timeout_s': 'timeout',
-                               'voltage_bound': 'voltage_bound'}[key], changes[key])
+        self.run_steps = changes.get('run_steps', self.run_steps)
+        self.timeout = changes.get('lockstep_timeout_s', self.timeout)
+        self.voltage_bound = changes.get('voltage_bound', self.voltage_bound)
         return SetParametersResult(successful=True)
 
     # -- one sample ------------------------------------------------------------------------
@@ -183,10 +183,8 @@ class PlantNode(Node):
         if self.pending_options is not None:
             self.runner.set_options(self.pending_options)
             self.pending_options = None
-        speed = getattr(self, 'pending_speed', None)
-        if speed is not None:
-            self.plant.rotor_speed = speed
-            self.pending_speed = None
+        if self.pending_speed is not None:
+            self.plant.rotor_speed, self.pending_speed = self.pending_speed, None
         self.runner.advance(command, self.wrench)
         self.counts['touchdowns'] += int(self.runner.touchdown)
         self.counts['saturated'] += int(self.runner.saturated)
