@@ -1,11 +1,15 @@
 """The ament_python package layout: what colcon installs and ``ros2 run`` expects."""
 
 import configparser
+import os
 import re
+import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 EXECUTABLES = {'plant', 'flux_estimator', 'controller', 'disturbance', 'recorder', 'player'}
@@ -42,3 +46,32 @@ def test_package_xml_is_format_3_ament_python():
     assert {'rclpy', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
             'std_msgs'} <= deps
     assert {e.text for e in root.findall('test_depend')} >= {'ament_flake8', 'ament_pep257'}
+
+
+@pytest.mark.skipif(shutil.which('colcon') is None, reason="Debian's colcon is not installed")
+def test_colcon_builds_an_install_space_ros2_run_can_use(tmp_path):
+    src = tmp_path / 'src'
+    src.mkdir()
+    archive = subprocess.run(['git', 'archive', 'HEAD', '--prefix=amb_ros/'], cwd=ROOT,
+                             capture_output=True, check=True).stdout
+    subprocess.run(['tar', '-x', '-C', str(src)], input=archive, check=True)
+    for path in ('amb_ros', 'config', 'setup.py', 'setup.cfg', 'package.xml'):  # the worktree
+        target = src / 'amb_ros' / path
+        if (ROOT / path).is_dir():
+            shutil.rmtree(target)
+            shutil.copytree(ROOT / path, target, ignore=shutil.ignore_patterns('__pycache__'))
+        else:
+            shutil.copy(ROOT / path, target)
+    env = dict(os.environ, PATH=f'{Path(sys.executable).parent}:{os.environ["PATH"]}')
+    out = subprocess.run(['colcon', 'build', '--packages-select', 'amb_ros'], cwd=tmp_path,
+                         capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    prefix = tmp_path / 'install' / 'amb_ros'
+    lib = prefix / 'lib' / 'amb_ros'
+    assert EXECUTABLES <= {p.name for p in lib.iterdir()}
+    assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'amb_ros').exists()
+    assert (lib / 'plant').read_text().startswith('#!/usr/bin/env python3')
+    site = next((prefix / 'lib').glob('python3*/site-packages'))
+    run = subprocess.run([str(lib / 'amb'), 'scenarios'], capture_output=True, text=True,
+                         env=dict(env, PYTHONPATH=str(site), AMB_SCENARIO_DIR=''), cwd=tmp_path)
+    assert run.returncode == 0 and 'baloh_beam_sum_startup' in run.stdout

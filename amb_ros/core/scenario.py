@@ -40,16 +40,26 @@ _Loader.add_implicit_resolver(
 
 
 def scenario_dir():
-    """Folder of the scenario files: ``AMB_SCENARIO_DIR``, the source tree or the share dir."""
+    """
+    Folder of the scenario files.
+
+    In order: ``AMB_SCENARIO_DIR``; the source tree; the install prefix of this package
+    (``<prefix>/share/amb_ros/config/scenarios``, as colcon and pip install it); every prefix
+    of ``AMENT_PREFIX_PATH``.
+    """
     env = os.environ.get('AMB_SCENARIO_DIR')
     candidates = [Path(env)] if env else []
     here = Path(__file__).resolve()
+    share = Path('share') / 'amb_ros' / 'config' / 'scenarios'
     candidates.append(here.parents[2] / 'config' / 'scenarios')
-    candidates.append(Path(os.sys.prefix) / 'share' / 'amb_ros' / 'config' / 'scenarios')
+    candidates.append(here.parents[5] / share if len(here.parents) > 5 else share)
+    candidates.append(Path(os.sys.prefix) / share)
+    candidates += [Path(p) / share for p in os.environ.get('AMENT_PREFIX_PATH', '').split(':')
+                   if p]
     for path in candidates:
         if path.is_dir():
             return path
-    raise FileNotFoundError('no scenario folder found (set AMB_SCENARIO_DIR)')
+    raise ParameterError('no scenario folder found (set AMB_SCENARIO_DIR)')
 
 
 def parse_value(text):

@@ -248,7 +248,10 @@ def build_parser():
 def main(argv=None):
     """Entry point of ``amb``."""
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except (ParameterError, BagError) as err:  # bad input anywhere: one line, no traceback
+        return _fail(args.command, err)
 
 
 if __name__ == '__main__':
