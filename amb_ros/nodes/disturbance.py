@@ -4,8 +4,9 @@
 It publishes ``disturbance`` and ``sensor_injection``; every setting changes at runtime.
 
 lockstep: it answers each ``/clock`` tick of the plant with the wrench and injection of that
-sample time. realtime: a wall timer at ``rate_hz`` publishes them stamped with the present
-time, measured from the first tick.
+sample time and of the next one (published ahead, so the plant need not wait for it).
+realtime: a wall timer at ``rate_hz`` publishes them stamped with the present time, measured
+from the first tick.
 """
 
 from geometry_msgs.msg import WrenchStamped
@@ -36,7 +37,7 @@ class DisturbanceNode(Node):
         self.frame = model
         self.pending = None
         self.published = 0
-        self.last = None
+        self.sent = {}  # stamp -> (wrench, injection) of the samples published ahead
         self.start_ns = None
         self.pub_wrench = self.create_publisher(WrenchStamped, 'disturbance', LOOP_QOS)
         self.pub_injection = self.create_publisher(JointState, 'sensor_injection', LOOP_QOS)
@@ -57,13 +58,22 @@ class DisturbanceNode(Node):
         return SetParametersResult(successful=True)
 
     def on_clock(self, msg):
+        """
+        Answer /clock of sample k, and publish sample k+1 ahead (one hop less per sample).
+
+        Samples go out in order, each once (the noise must not advance twice); a repeated tick
+        is answered from the cache. A parameter change therefore acts one sample later.
+        """
         stamp = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-        if self.last is not None and stamp <= self.last[0]:
-            if stamp == self.last[0]:  # a resend: the same answer (the noise must not advance)
-                self.pub_injection.publish(self.last[2])
-                self.pub_wrench.publish(self.last[1])
-            return
-        self.publish(stamp, None)
+        for k_stamp in (stamp, stamp + self.period_ns):
+            if k_stamp in self.sent:
+                if k_stamp == stamp:  # a resend of sample k
+                    self.pub_injection.publish(self.sent[k_stamp][1])
+                    self.pub_wrench.publish(self.sent[k_stamp][0])
+            elif not self.sent or k_stamp > max(self.sent):
+                self.publish(k_stamp, None)
+        for old in [s for s in self.sent if s < stamp]:
+            del self.sent[old]
 
     def on_timer(self):
         now = self.get_clock().now().nanoseconds
@@ -86,7 +96,7 @@ class DisturbanceNode(Node):
         w.force.x, w.force.y, w.force.z = (float(v) for v in force)
         w.torque.x, w.torque.y, w.torque.z = (float(v) for v in torque)
         injection = joint_state(stamp, self.dofs, injected, frame_id=self.frame)
-        self.last = (stamp, msg, injection)
+        self.sent[stamp] = (msg, injection)
         self.pub_injection.publish(injection)
         self.pub_wrench.publish(msg)
         self.published += 1

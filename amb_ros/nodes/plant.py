@@ -64,8 +64,7 @@ class PlantNode(Node):
         self.last_valid = time.monotonic()
         self.tripped = False
         self.wrench = None
-        self.dist_stamp = -1
-        self.inj_stamp = -1
+        self.wrenches, self.injections = {}, {}  # lockstep: by stamp (sent one sample ahead)
         self.injection = np.zeros(self.plant.ndof)
         self.rate = RateMeter()
         self.cached = None
@@ -115,13 +114,15 @@ class PlantNode(Node):
         if not np.all(np.isfinite(values)):
             self.counts['rejected'] += 1
             return
-        self.wrench = (values[:3], values[3:])
-        self.dist_stamp = stamp_ns(msg)
+        self.wrenches[stamp_ns(msg)] = (values[:3], values[3:])
+        if self.timing == 'realtime':
+            self.wrench = self.wrenches.pop(stamp_ns(msg))
         self.check_disturbance()
 
     def check_disturbance(self):
+        """Lockstep: measure sample k once its wrench and injection are both here."""
         ns = self.sample_stamp()
-        if self.state == 'wait_disturbance' and self.dist_stamp == ns and self.inj_stamp == ns:
+        if self.state == 'wait_disturbance' and ns in self.wrenches and ns in self.injections:
             self.lockstep_measure()
 
     def on_injection(self, msg):
@@ -130,8 +131,9 @@ class PlantNode(Node):
         except BadMessage:
             self.counts['rejected'] += 1
             return
-        self.injection = values
-        self.inj_stamp = stamp_ns(msg)
+        self.injections[stamp_ns(msg)] = values
+        if self.timing == 'realtime':
+            self.injection = self.injections.pop(stamp_ns(msg))
         self.check_disturbance()
 
     def on_set(self, params):
@@ -269,12 +271,20 @@ class PlantNode(Node):
         self.resend_after = 0.5
         ns = self.sample_stamp()
         self.publish_clock()
-        if self.wait_disturbance and (self.dist_stamp != ns or self.inj_stamp != ns):
+        if self.wait_disturbance and (ns not in self.wrenches or ns not in self.injections):
             self.state = 'wait_disturbance'
         else:
             self.lockstep_measure()
 
     def lockstep_measure(self):
+        ns = self.sample_stamp()
+        if ns in self.wrenches:
+            self.wrench = self.wrenches.pop(ns)
+        if ns in self.injections:
+            self.injection = self.injections.pop(ns)
+        for store in (self.wrenches, self.injections):
+            for old in [s for s in store if s < ns]:
+                del store[old]
         self.state = 'wait_voltage'
         self.publish_sample()
         if self.voltage_stamp == self.sample_stamp():  # answered already
