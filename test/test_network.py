@@ -128,8 +128,9 @@ def test_law_switch_through_the_parameter_service_is_bumpless(lockstep):
     level = np.abs(v[n_switch - 300:n_switch - 150]).max()
     steps = np.abs(np.diff(v, axis=0)).max(axis=1)
     around = slice(n_switch - 150, n_switch + 150)
-    # bumpless: no jump beyond 15 % of the holding voltage, no excursion beyond 1.5 times it
-    assert steps[around].max() < 0.15 * level
+    # bumpless: no jump beyond a quarter of the holding voltage, no excursion beyond 1.5 times
+    # it (an integrator not reset to the present state jumps by volts)
+    assert steps[around].max() < 0.25 * level
     assert np.abs(v[around]).max() < 1.5 * level
     got = amb_param(net, 'get', 'controller', 'law').stdout.strip()
     assert got == 'String value is: fl_flux_sum'

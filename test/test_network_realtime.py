@@ -32,6 +32,7 @@ def test_realtime_500hz_levitates_loses_nothing_and_survives_a_controller_kill(t
                         spin=probe.spin), probe.diagnostics.get('/plant')
         assert int(probe.diagnostics['/plant']['watchdog_trips']) >= 1
         probe.spin(1.0)
+        restarted_at = int(probe.diagnostics['/plant']['sample'])
         net.start('controller')
         assert wait_for(lambda: probe.diagnostics['/plant'].get('watchdog') == 'False', 30,
                         spin=probe.spin)
@@ -47,7 +48,8 @@ def test_realtime_500hz_levitates_loses_nothing_and_survives_a_controller_kill(t
     levitated = 1e-3  # an eighth of the 8 mrad clearance: well clear of the backup bearing
     before = theta[killed_at - 400:killed_at - 100]             # diagnostics lag <= 1 s
     assert np.all(np.abs(before) < levitated)                   # levitated before the kill
-    assert np.max(np.abs(theta[killed_at:])) > 7e-3             # it dropped while unpowered
+    currents = data.joint('sensors').effort[killed_at:restarted_at + 500]
+    assert np.min(np.max(np.abs(currents), axis=1)) < 0.02       # safe action: coils off
     assert np.all(np.abs(theta[-250:]) < levitated)             # and was lifted again
     voltage = data.joint('voltage')
     stale = 1.0 - len(np.intersect1d(voltage.stamp_ns, sensors.stamp_ns)) / len(sensors)

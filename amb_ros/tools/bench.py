@@ -225,8 +225,8 @@ def bench_network(quick):
     print('\n## network (EventsExecutor, reliable keep-last 1000, JointState)')
     chain = _echo_chain(4, steps, env)
     rate, _ = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], env)
-    print(f'lockstep: network {rate:.0f} steps/s, bare echo chain over the same 5 processes '
-          f'(4 hops) {chain:.0f} steps/s -> {rate / chain:.2f} of the limit')
+    print(f'lockstep: network {rate:.0f} steps/s, bare echo chain of 5 processes (5 hops) '
+          f'{chain:.0f} steps/s -> {rate / chain:.2f} of the limit')
     for hz in (500, 1000, 2000):
         overrides = [f'/**.rate_hz:={hz:.1f}', 'plant.computation_delay:=false',
                      'plant.b_sat:=0.0', 'controller.pid.omega:=40.0',
