@@ -117,6 +117,48 @@ def decode_joint_state(data):
         raise ValueError(f'truncated message: {err}') from None
 
 
+def _walk(payload):
+    """
+    Frame id, names and array layout of a JointState payload (after the 4-byte header).
+
+    Returns
+    -------
+    frame_id : str
+    names : list of str
+    layout : list of (int, int)
+        ``(offset in the payload, count)`` of position, velocity and effort.
+
+    """
+    def read_string(offset):
+        offset += _pad(offset, 4)
+        (n,) = _U32.unpack_from(payload, offset)
+        start = offset + 4
+        if start + n > len(payload):
+            raise ValueError('truncated string')
+        return bytes(payload[start:start + n - 1]).decode(), start + n
+
+    frame_id, offset = read_string(8)
+    offset += _pad(offset, 4)
+    (count,) = _U32.unpack_from(payload, offset)
+    offset += 4
+    names = []
+    for _ in range(count):
+        name, offset = read_string(offset)
+        names.append(name)
+    layout = []
+    for _ in range(3):
+        offset += _pad(offset, 4)
+        (n,) = _U32.unpack_from(payload, offset)
+        offset += 4
+        if n:
+            offset += _pad(offset, 8)
+            if offset + 8 * n > len(payload):
+                raise ValueError('truncated array')
+        layout.append((offset, n))
+        offset += 8 * n
+    return frame_id, names, layout
+
+
 def joint_state_layout(data):
     """
     Byte offsets of the three float arrays of a serialized JointState.
@@ -128,29 +170,7 @@ def joint_state_layout(data):
         (encapsulation header included).
 
     """
-    payload = memoryview(data)[4:]
-    offset = 8
-    for _ in range(1):  # frame_id
-        offset += _pad(offset, 4)
-        (n,) = _U32.unpack_from(payload, offset)
-        offset += 4 + n
-    offset += _pad(offset, 4)
-    (count,) = _U32.unpack_from(payload, offset)
-    offset += 4
-    for _ in range(count):
-        offset += _pad(offset, 4)
-        (n,) = _U32.unpack_from(payload, offset)
-        offset += 4 + n
-    layout = []
-    for _ in range(3):
-        offset += _pad(offset, 4)
-        (n,) = _U32.unpack_from(payload, offset)
-        offset += 4
-        if n:
-            offset += _pad(offset, 8)
-        layout.append((offset + 4, n))
-        offset += 8 * n
-    return layout
+    return [(offset + 4, n) for offset, n in _walk(memoryview(data)[4:])[2]]
 
 
 def _decode(buf):
@@ -158,37 +178,9 @@ def _decode(buf):
         raise ValueError('not a little-endian CDR message')
     payload = buf[4:]
     sec, nsec = _TIME.unpack_from(payload, 0)
-    offset = 8
-
-    def read_string(offset):
-        offset += _pad(offset, 4)
-        (n,) = _U32.unpack_from(payload, offset)
-        start = offset + 4
-        if start + n > len(payload):
-            raise ValueError('truncated string')
-        return bytes(payload[start:start + n - 1]).decode(), start + n
-
-    frame_id, offset = read_string(offset)
-    offset += _pad(offset, 4)
-    (count,) = _U32.unpack_from(payload, offset)
-    offset += 4
-    names = []
-    for _ in range(count):
-        name, offset = read_string(offset)
-        names.append(name)
-    arrays = []
-    for _ in range(3):
-        offset += _pad(offset, 4)
-        (n,) = _U32.unpack_from(payload, offset)
-        offset += 4
-        if n:
-            offset += _pad(offset, 8)
-            if offset + 8 * n > len(payload):
-                raise ValueError('truncated array')
-            arrays.append(np.frombuffer(payload, '<f8', n, offset).copy())
-            offset += 8 * n
-        else:
-            arrays.append(np.zeros(0))
+    frame_id, names, layout = _walk(payload)
+    arrays = [np.frombuffer(payload, '<f8', n, offset).copy() if n else np.zeros(0)
+              for offset, n in layout]
     return sec * 1_000_000_000 + nsec, frame_id, names, arrays[0], arrays[1], arrays[2]
 
 
