@@ -58,7 +58,7 @@ class ControllerCore:
         self.shadows = {name: self.build(name) for name in params.shadow_laws}
         self.pending = None
         self.fallbacks = 0
-        self.last = None
+        self.ref = None  # the reference of the last sample computed
 
     def build(self, name, gains=None):
         """Build and configure a law for this rig (raises LawError with the reason)."""
@@ -99,7 +99,7 @@ class ControllerCore:
 
         """
         t = meas.t
-        ref = self.reference(t)
+        ref = self.ref = self.reference(t)
         if self.pending is not None:
             self.pending.reset(meas, flux, ref)
             self.law, self.pending = self.pending, None
@@ -118,7 +118,6 @@ class ControllerCore:
             s_out, _ = self._run(law, t, meas, flux, ref)
             shadow[name] = s_out
         info = dict(info, law=self.law.NAME, fallback=fallback)
-        self.last = (meas, flux, ref)
         return out, info, shadow
 
     def _run(self, law, t, meas, flux, ref):

@@ -87,7 +87,7 @@ class Loop:
         self.last_voltage = command
         return {'meas': meas, 'truth': truth, 'flux': flux, 'command': command,
                 'info': info, 'shadow': shadow, 'wrench': wrench,
-                'reference': self.controller.reference(t).position,
+                'reference': self.controller.ref.position,
                 'touchdown': runner.touchdown, 'saturated': runner.saturated}
 
 

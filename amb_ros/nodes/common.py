@@ -20,7 +20,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from ..core.params import TIMINGS, ParameterError
+from ..core.params import TIMINGS, ParameterError, lookup
+from ..core.plants import PLANTS, make_plant
 from ..core.signals import Measurement
 
 #: Loop topics: reliable, keep-last 1000. A lockstep loop has one sample in flight; in realtime
@@ -133,6 +134,48 @@ def declare_structural(node, with_timing=True):
         if timing not in TIMINGS:
             raise ParameterError(f'timing {timing!r} is not one of {", ".join(TIMINGS)}')
     return model, float(rate), timing
+
+
+def declare_rig(node, model, options=None):
+    """
+    Check the model name and declare its rig constants (``rig.*``, read-only but the speed).
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node.
+    model : str
+        Rig name (raises ParameterError listing the valid ones).
+    options : PlantParams, optional
+        Realism options of the plant node.
+
+    Returns
+    -------
+    Plant
+        The node's model of the rig.
+
+    """
+    cls = lookup(PLANTS, model, 'plant model')
+    rig = declare_params(node, cls.Rig, 'rig.', read_only=True, writable=('rotor_speed',))
+    return make_plant(model, rig, options)
+
+
+def accept_sensors(node, msg):
+    """
+    Validate a ``sensors`` message for a node; count and log a rejection.
+
+    Returns
+    -------
+    Measurement or None
+        None when the message was rejected (``node.counts['rejected']`` incremented).
+
+    """
+    try:
+        return read_sensors(msg, node.plant.COILS)
+    except BadMessage as err:
+        node.counts['rejected'] += 1
+        node.get_logger().warn(f'sensors rejected: {err}', throttle_duration_sec=1.0)
+        return None
 
 
 def group_changes(params, prefix):

@@ -15,12 +15,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from .common import (INPUT_QOS, LATCHED_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter,
-                     declare_params, declare_structural, group_changes, joint_state, read_joint,
-                     read_sensors, run_node, stamp_ns)
+                     accept_sensors, declare_params, declare_rig, declare_structural,
+                     group_changes, joint_state, read_joint, run_node, stamp_ns)
 from ..core.controller_core import ControllerCore, ControllerParams
 from ..core.laws import LAWS, LawError, laws_for
 from ..core.params import ParameterError
-from ..core.plants import PLANTS, make_plant
 from ..core.reference import ReferenceGenerator
 from ..core.signals import FluxEstimate, Measurement
 
@@ -33,12 +32,8 @@ class ControllerNode(Node):
     def __init__(self):
         super().__init__('controller')
         model, rate, self.timing = declare_structural(self)
-        if model not in PLANTS:
-            raise ParameterError(f'unknown model {model!r}; valid: {", ".join(PLANTS)}')
-        rig = declare_params(self, PLANTS[model].Rig, 'rig.', read_only=True,
-                             writable=('rotor_speed',))
+        self.plant = declare_rig(self, model)
         params = ControllerParams.from_dict(declare_params(self, ControllerParams))
-        self.plant = make_plant(model, rig)
         gains = {name: declare_params(self, LAWS[name].Gains, name + '.')
                  for name in laws_for(model)}
         self.core = ControllerCore(self.plant, params, gains, 1.0 / rate)
@@ -116,11 +111,8 @@ class ControllerNode(Node):
         return any(law.NEEDS_FLUX for law in laws)
 
     def on_sensors(self, msg):
-        try:
-            meas = read_sensors(msg, self.plant.COILS)
-        except BadMessage as err:
-            self.counts['rejected'] += 1
-            self.get_logger().warn(f'sensors rejected: {err}', throttle_duration_sec=1.0)
+        meas = accept_sensors(self, msg)
+        if meas is None:
             return
         stamp = meas.stamp_ns
         if stamp <= self.last_stamp:
@@ -172,7 +164,7 @@ class ControllerNode(Node):
         name = self.plant.NAME
         self.last_voltage = joint_state(stamp, self.plant.COILS, (), (), out, name)
         self.pub_voltage.publish(self.last_voltage)
-        ref = core.reference(local.t)
+        ref = core.ref
         self.pub_reference.publish(joint_state(stamp, self.plant.DOFS, ref.position,
                                                ref.velocity, ref.acceleration, name))
         for law, values in shadow.items():

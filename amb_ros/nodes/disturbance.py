@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 from .common import (INPUT_QOS, LOOP_QOS, Diagnostics, declare_params, declare_structural,
                      group_changes, joint_state, run_node, set_stamp)
 from ..core.disturbances import DisturbanceGenerator, DisturbanceParams
-from ..core.params import ParameterError
+from ..core.params import ParameterError, lookup
 from ..core.plants import PLANTS
 
 
@@ -28,9 +28,7 @@ class DisturbanceNode(Node):
     def __init__(self):
         super().__init__('disturbance')
         model, rate, self.timing = declare_structural(self)
-        if model not in PLANTS:
-            raise ParameterError(f'unknown model {model!r}; valid: {", ".join(PLANTS)}')
-        self.dofs = PLANTS[model].DOFS
+        self.dofs = lookup(PLANTS, model, 'plant model').DOFS
         params = DisturbanceParams.from_dict(declare_params(self, DisturbanceParams))
         self.period_ns = int(round(1e9 / rate))
         self.generator = DisturbanceGenerator(params, self.period_ns * 1e-9, len(self.dofs))

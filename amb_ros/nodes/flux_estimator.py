@@ -9,12 +9,11 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from .common import (INPUT_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter, declare_params,
-                     declare_structural, group_changes, joint_state, read_joint, read_sensors,
-                     run_node, stamp_ns)
+from .common import (INPUT_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter, accept_sensors,
+                     declare_params, declare_rig, declare_structural, group_changes,
+                     joint_state, read_joint, run_node, stamp_ns)
 from ..core.estimators import EstimatorParams, FluxEstimator
 from ..core.params import ParameterError
-from ..core.plants import PLANTS, make_plant
 
 
 class FluxEstimatorNode(Node):
@@ -24,10 +23,7 @@ class FluxEstimatorNode(Node):
         super().__init__('flux_estimator')
         model, rate, self.timing = declare_structural(self)
         params = EstimatorParams.from_dict(declare_params(self, EstimatorParams))
-        if model not in PLANTS:
-            raise ParameterError(f'unknown model {model!r}; valid: {", ".join(PLANTS)}')
-        rig = declare_params(self, PLANTS[model].Rig, 'rig.', read_only=True)
-        self.plant = make_plant(model, rig)
+        self.plant = declare_rig(self, model)
         self.period_ns = int(round(1e9 / rate))
         self.estimator = FluxEstimator(self.plant, params, self.period_ns * 1e-9)
         self.pending = None
@@ -68,11 +64,8 @@ class FluxEstimatorNode(Node):
             self.estimate(meas)
 
     def on_sensors(self, msg):
-        try:
-            meas = read_sensors(msg, self.plant.COILS)
-        except BadMessage as err:
-            self.counts['rejected'] += 1
-            self.get_logger().warn(f'sensors rejected: {err}', throttle_duration_sec=1.0)
+        meas = accept_sensors(self, msg)
+        if meas is None:
             return
         if self.last is not None and meas.stamp_ns <= self.last[0]:
             if meas.stamp_ns == self.last[0]:  # a resend: answer the same again

@@ -20,11 +20,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .common import (INPUT_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter, declare_params,
-                     declare_structural, group_changes, joint_state, read_joint, run_node,
-                     stamp_ns)
+                     declare_rig, declare_structural, group_changes, joint_state, read_joint,
+                     run_node, stamp_ns)
 from ..core.params import ParameterError
 from ..core.plant_runner import PlantRunner
-from ..core.plants import PLANTS, PlantParams, make_plant
+from ..core.plants import PlantParams
 
 
 class PlantNode(Node):
@@ -34,11 +34,7 @@ class PlantNode(Node):
         super().__init__('plant')
         model, rate, self.timing = declare_structural(self)
         options = PlantParams.from_dict(declare_params(self, PlantParams))
-        cls = PLANTS.get(model)
-        if cls is None:
-            raise ParameterError(f'unknown model {model!r}; valid: {", ".join(PLANTS)}')
-        rig = declare_params(self, cls.Rig, 'rig.', read_only=True, writable=('rotor_speed',))
-        self.plant = make_plant(model, rig, options)
+        self.plant = declare_rig(self, model, options)
         self.runner = PlantRunner(self.plant, rate)
         self.run_steps = self.declare_parameter('run_steps', 0, ParameterDescriptor(
             description='stop after this many samples (0 = run until stopped)')).value
