@@ -1,39 +1,152 @@
 """
 Fixed-step Runge-Kutta integration with the input held over the sample (zero-order hold).
 
-The stepper is its own object over a pure ``rk4_step`` kernel (the split of scipy's ``_ivp``),
-so the simulator and the plant node step the same way; ``solve_ivp`` is used only in tests.
+The stepper is a thin object over compiled kernels (the split of scipy's ``_ivp``: a public
+``step()`` over a pure ``rk4_step``), so the simulator and the plant node step the same way;
+``solve_ivp`` is used only in tests. A sample is a list of piecewise-constant voltage segments
+(one for a linear amplifier, up to ``nc + 1`` for a chopper); each is integrated in RK4
+sub-steps, and after every sub-step the backup bearing is applied (``plants.kernels.constrain``).
+A unidirectional coil whose flux reaches zero inside a sub-step makes the sub-step halve
+(down to ``1/4096`` of it) until the zero crossing is resolved, so the force impulse of a coil
+being emptied is that of the physical flux, not of the clamped RK4 stages.
 """
 
 import numpy as np
 
+from .jit import njit
+from .plants.kernels import constrain, rhs
 
-def rk4_step(rhs, t, x, h):
+MAX_HALVINGS = 12  # a sub-step is halved at most this often at a flux zero crossing
+
+
+@njit
+def rk4_step(pa, speed, frozen, x, v, d, h, k1, k2, k3, k4, tmp, work):
     """
-    Advance ``x`` by one classical fourth-order Runge-Kutta step.
+    One classical fourth-order Runge-Kutta step of length ``h`` [s] in place on ``x``.
+
+    ``k1..k4``, ``tmp`` (nx,) and ``work`` (>= nd,) are preallocated stages (as scipy's ``rk.py``
+    keeps ``K``). Returns True when a unidirectional coil's flux, positive at the start, went
+    below zero at a stage or at the end (a zero crossing inside the step).
+    """
+    n = x.size
+    rhs(pa, speed, frozen, x, v, d, k1, work)
+    for i in range(n):
+        tmp[i] = x[i] + 0.5 * h * k1[i]
+    crossed = _crossed(pa, x, tmp, d.size)
+    rhs(pa, speed, frozen, tmp, v, d, k2, work)
+    for i in range(n):
+        tmp[i] = x[i] + 0.5 * h * k2[i]
+    crossed |= _crossed(pa, x, tmp, d.size)
+    rhs(pa, speed, frozen, tmp, v, d, k3, work)
+    for i in range(n):
+        tmp[i] = x[i] + h * k3[i]
+    crossed |= _crossed(pa, x, tmp, d.size)
+    rhs(pa, speed, frozen, tmp, v, d, k4, work)
+    for i in range(n):
+        x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return crossed | _crossed(pa, tmp, x, d.size)
+
+
+@njit
+def _crossed(pa, x0, x1, nd):
+    """True when a unidirectional coil's flux is positive in ``x0`` and negative in ``x1``."""
+    if not pa.unidirectional:
+        return False
+    for c in range(x0.size - 2 * nd):
+        if x0[2 * nd + c] > 0.0 and x1[2 * nd + c] < 0.0:
+            return True
+    return False
+
+
+@njit
+def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps):
+    """
+    Integrate ``x`` in place over one sample of ``dt`` [s] with the inputs held.
 
     Parameters
     ----------
-    rhs : callable
-        ``rhs(t, x) -> xdot`` with the input already bound (held constant).
-    t : float
-        Time at the start of the step [s].
-    x : ndarray, shape (n,)
-        State at ``t``.
-    h : float
-        Step length [s].
+    pa : PlantArrays
+    speed : float
+        Rotor speed [rad/s].
+    frozen : bool
+        Ideal-force actuator (fluxes held).
+    x : ndarray, shape (nx,)
+    volts : ndarray, shape (nseg, nc)
+        Voltages of each segment [V], in time order.
+    fractions : ndarray, shape (nseg,)
+        Fraction of the sample each segment lasts (adding up to 1).
+    d : ndarray, shape (nd,)
+        Generalized disturbance [N or N m].
+    dt : float
+        Sample period [s].
+    steps : int
+        RK4 sub-steps of a whole sample (a segment takes its share, at least one).
 
     Returns
     -------
-    ndarray, shape (n,)
-        State at ``t + h``.
+    bool
+        True when the rotor touched the backup bearing during the sample.
 
     """
-    k1 = rhs(t, x)
-    k2 = rhs(t + 0.5 * h, x + 0.5 * h * k1)
-    k3 = rhs(t + 0.5 * h, x + 0.5 * h * k2)
-    k4 = rhs(t + h, x + h * k3)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    n = x.size
+    k1, k2, k3, k4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    tmp, trial = np.empty(n), np.empty(n)
+    work = np.empty(d.size)
+    touched = False
+    for s in range(fractions.size):
+        span = fractions[s] * dt
+        if span <= 0.0:
+            continue
+        count = max(1, int(np.round(steps * fractions[s])))
+        h = span / count
+        v = volts[s]
+        for _ in range(count):
+            remaining = h
+            sub = h
+            halvings = 0
+            while remaining > 0.0:
+                sub = min(sub, remaining)
+                trial[:] = x
+                crossed = rk4_step(pa, speed, frozen, trial, v, d, sub, k1, k2, k3, k4, tmp,
+                                   work)
+                if crossed and halvings < MAX_HALVINGS:
+                    sub *= 0.5
+                    halvings += 1
+                    continue
+                x[:] = trial
+                touched |= constrain(pa, x)
+                remaining -= sub
+                if remaining <= 1e-12 * h:
+                    break
+                sub = remaining
+                halvings = 0
+    return touched
+
+
+@njit
+def chopper_segments(v_mean, supply, volts, fractions):
+    """
+    Segments of a one-quadrant chopper cycle giving ``v_mean`` on average (Mouille & Lottin).
+
+    The coil sees the supply U for ``gamma Te`` and 0 V (free-wheeling) for the rest, with the
+    duty ratio ``gamma = clip(v_mean / U, 0, 1)``; the segments run between the sorted duty
+    ratios. Fills ``volts`` (nc + 1, nc) and ``fractions`` (nc + 1,) (unused ones get 0) and
+    returns the duty ratios (nc,).
+    """
+    nc = v_mean.size
+    duty = np.empty(nc)
+    for c in range(nc):
+        duty[c] = min(max(v_mean[c] / supply, 0.0), 1.0)
+    edges = np.sort(duty)
+    start = 0.0
+    for s in range(nc + 1):
+        end = edges[s] if s < nc else 1.0
+        fractions[s] = end - start
+        mid = 0.5 * (start + end)
+        for c in range(nc):
+            volts[s, c] = supply if duty[c] > mid else 0.0
+        start = end
+    return duty
 
 
 class ZohStepper:
@@ -43,7 +156,7 @@ class ZohStepper:
     Parameters
     ----------
     plant : Plant
-        Model with ``rhs(t, x, v, d)`` and ``constrain(x)`` (touchdown).
+        Model (its compiled ``arrays``).
     dt : float
         Sample period [s].
     substeps : int
@@ -57,29 +170,27 @@ class ZohStepper:
         self.plant = plant
         self.dt = float(dt)
         self.substeps = max(1, int(substeps))
-        self.refresh()
+        self.steps = max(self.substeps, int(np.ceil(self.dt * plant.electrical_rate() / 2.0)))
 
-    def refresh(self):
-        """Recompute the sub-step count (after a change of the plant's saturation)."""
-        stiff = int(np.ceil(self.dt * self.plant.electrical_rate() / 2.0))
-        self.steps = max(self.substeps, stiff)
-
-    def step(self, t, x, segments, d):
+    def step(self, t, x, segments, d, speed=None, frozen=False):
         """
         Integrate from ``t`` over one sample.
 
         Parameters
         ----------
         t : float
-            Sample time [s].
+            Sample time [s] (the rigs are time invariant).
         x : ndarray, shape (n,)
-            Plant state at ``t``.
+            Plant state at ``t`` (not changed).
         segments : list of (float, ndarray)
             Piecewise-constant coil voltages over the sample as ``(fraction, v)`` pairs whose
-            fractions add up to 1 (a chopper switches inside the sample; a linear amplifier
-            gives one segment).
+            fractions add up to 1.
         d : ndarray, shape (ndof,)
             Generalized disturbance force held over the sample [N or N m].
+        speed : float, optional
+            Rotor speed [rad/s]; the rig's nominal speed by default.
+        frozen : bool
+            Ideal-force actuator: the fluxes are held.
 
         Returns
         -------
@@ -90,24 +201,14 @@ class ZohStepper:
 
         """
         plant = self.plant
-        touched = False
-        t0 = t
-        for fraction, v in segments:
-            span = fraction * self.dt
-            if span <= 0.0:
-                continue
-            n = max(1, int(round(self.steps * fraction)))
-            h = span / n
-
-            def rhs(tt, xx, v=v):
-                return plant.rhs(tt, xx, v, d)
-
-            for _ in range(n):
-                x = rk4_step(rhs, t0, x, h)
-                x, hit = plant.constrain(x)
-                touched = touched or hit
-                t0 += h
-        return x, touched
+        x = np.array(x, dtype=float)
+        fractions = np.array([f for f, _ in segments], dtype=float)
+        volts = np.array([np.asarray(v, dtype=float) for _, v in segments]).reshape(
+            len(segments), plant.ncoil)
+        speed = plant.rotor_speed if speed is None else float(speed)
+        touched = zoh_step(plant.arrays, speed, bool(frozen), x, volts, fractions,
+                           np.asarray(d, dtype=float), self.dt, self.steps)
+        return x, bool(touched)
 
 
 def single_segment(v):

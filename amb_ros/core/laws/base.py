@@ -3,12 +3,45 @@ The interface every control law shares: configure (design, may refuse), reset, c
 
 A law is built for one plant model and one sample period; ``compute(t, meas, flux, ref)``
 returns the coil voltages [V] (or coil forces [N] for a perfect-actuator law) and an info
-dict of named scalars (Lyapunov function values, saturation flags).
+dict of named scalars (Lyapunov function values, linearizing coordinates, duty ratios), the
+law's ``STATE`` published on ``controller/state``.
+
+The design (pole placement, Lyapunov solves, discretization) runs in Python with scipy at
+configure time and packs its constants into the flat float array ``params``; each sample runs
+the law's two compiled kernels (registered by ``KIND`` in ``laws/kernels.py``)::
+
+    reset(pa, p, s, gaps, rates, currents, flux, ref, has_meas)
+    compute(pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info)
+
+with ``pa`` the controller's ``PlantArrays``, ``p`` the packed constants, ``s`` the law's
+mutable state (``STATE_SIZE`` floats: integrators, filters), the measured gaps [m], gap
+rates [m/s] and currents [A] and the estimated fluxes [Wb] (nc,), the reference ``ref``
+(4, nd) as rows position, velocity, acceleration, jerk, the output ``out`` (nc,) and ``info``
+(``NINFO``,) whose first ``len(STATE)`` entries the law fills. The same kernels run in the
+controller node (one call per sample) and in ``amb sim``'s compiled loop.
 """
 
 import numpy as np
 
 from ..params import ParameterError, Params
+
+NINFO = 8  # length of the info vector every law kernel fills (controller/state)
+
+
+def pack(*parts):
+    """
+    Concatenate scalars and arrays (flattened, C order) into one float64 array.
+
+    The law kernels read them back in the same order with ``unpack`` helpers.
+    """
+    return np.concatenate([np.ravel(np.asarray(part, dtype=float)) for part in parts]
+                          or [np.zeros(0)])
+
+
+def reference_array(ref):
+    """Stack a ``Reference`` into the kernels' (4, nd) array (position ... jerk)."""
+    return np.ascontiguousarray(np.vstack((ref.position, ref.velocity, ref.acceleration,
+                                           ref.jerk)), dtype=float)
 
 
 class LawError(ParameterError):
@@ -36,9 +69,12 @@ class Law:
     """
 
     NAME = ''
+    KIND = -1        # index of the law's kernels in ``laws/kernels.py``
     PLANTS = ()
     NEEDS_FLUX = False
     OUTPUT = 'voltage'
+    STATE = ()       # names of the info entries (controller/state)
+    STATE_SIZE = 0   # floats of mutable kernel state
     Gains = Params
     DESCRIPTION = ''
 
@@ -57,13 +93,32 @@ class Law:
             self.gains = gains if isinstance(gains, Params) else self.Gains.from_dict(gains)
         except ParameterError as err:
             raise LawError(f'{self.NAME}: {err}') from None
+        self.params = np.zeros(0)
         self.design()
+        self.params = np.ascontiguousarray(self.params, dtype=float)
+        self.state = np.zeros(self.STATE_SIZE)
 
     def design(self):
-        """Compute the law's constant matrices from gains and plant (override)."""
+        """Compute the law's constants from gains and plant into ``self.params`` (override)."""
+
+    def operating_point(self, speed):
+        """Follow a new rotor speed [rad/s] (speed-dependent designs override)."""
 
     def reset(self, meas=None, flux=None, ref=None):
-        """Clear internal states (integrators, filters) for a bumpless start at ``meas``."""
+        """
+        Clear internal states (integrators, filters) for a bumpless start at ``meas``.
+
+        Without ``meas`` (or ``ref``) the state is cleared to its start values.
+        """
+        from .kernels import law_reset
+        nc, nd = self.plant.ncoil, self.plant.ndof
+        has = meas is not None and ref is not None
+        zero = np.zeros(nc)
+        law_reset(self.KIND, self.plant.arrays, self.params, self.state,
+                  meas.gaps if has else zero, meas.gap_rates if has else zero,
+                  meas.currents if has else zero,
+                  flux.flux if (has and flux is not None) else zero,
+                  reference_array(ref) if has else np.zeros((4, nd)), has)
 
     def compute(self, t, meas, flux, ref):
         """
@@ -85,15 +140,27 @@ class Law:
         ndarray, shape (ncoil,)
             Coil voltages [V] (coil forces [N] when ``OUTPUT == 'force'``).
         dict
-            Named diagnostic scalars.
+            Named diagnostic scalars (``STATE``).
 
         """
-        raise NotImplementedError
+        from .kernels import law_compute
+        out = np.empty(self.plant.ncoil)
+        info = np.zeros(NINFO)
+        phi = flux.flux if flux is not None else np.zeros(self.plant.ncoil)
+        with np.errstate(all='ignore'):
+            law_compute(self.KIND, self.plant.arrays, self.params, self.state, float(t),
+                        self.dt, _f64(meas.gaps), _f64(meas.gap_rates), _f64(meas.currents),
+                        _f64(phi), reference_array(ref), out, info)
+        return out, dict(zip(self.STATE, info.tolist()))
 
     def dofs(self, meas):
         """DOF positions and velocities from the measured gaps and gap rates, shape (ndof,)."""
         plant = self.plant
         return plant.dofs_from_gaps(meas.gaps), plant.J_pinv @ meas.gap_rates
+
+
+def _f64(a):
+    return np.ascontiguousarray(a, dtype=float)
 
 
 def chain_coefficients(poles):

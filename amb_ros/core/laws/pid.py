@@ -19,8 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import Law
+from .base import Law, pack
+from ..jit import njit
 from ..params import Params, param
+from ..plants.kernels import (coil_flux, coil_force, coil_inductance, dofs_from_gaps,
+                              generalized_force)
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,8 @@ class Pid(Law):
     """Bias-current PID with inner current loop, on every rig."""
 
     NAME = 'pid'
+    KIND = 7
+    STATE = ('i_ref_max',)
     PLANTS = ('beam', 'disk', 'shaft', 'zero_bias', 'ball')
     Gains = PidGains
     DESCRIPTION = 'bias current + PID on position with inner current loop (baseline)'
@@ -71,8 +76,7 @@ class Pid(Law):
         self.i_bias = np.zeros(plant.ncoil)
         for a, b in self.pairs:
             for c in (a, b):
-                phi = g.bias_flux_density * plant.area[c]
-                self.i_bias[c] = plant.current(g_nom[c:c + 1], np.array([phi]))[0]
+                self.i_bias[c] = plant.current(g_nom, g.bias_flux_density * plant.area)[c]
         for c in self.single:  # hover current from the rig's equilibrium
             self.i_bias[c] = plant.current(g_nom, x_eq[2 * plant.ndof:])[c]
         rows = [-J[a] for a, _ in self.pairs] + [-J[c] for c in self.single]
@@ -84,6 +88,7 @@ class Pid(Law):
         self.ki = self.kp / g.integral_time if g.integral_time > 0.0 else np.zeros_like(mass)
         self.tau = 1.0 / (g.derivative_filter * g.omega)
         self.filter = np.exp(-self.dt / self.tau)
+        self.params = self.pack()
 
     def _negative_stiffness(self, q0, h=1e-7):
         """``dQ/dq`` of the magnets at constant bias currents, diagonal [N/m or N m/rad]."""
@@ -101,49 +106,107 @@ class Pid(Law):
         g = plant.gaps(q)
         return plant.generalized_force(plant.force(g, plant.flux_from_current(g, self.i_bias)))
 
-    def reset(self, meas=None, flux=None, ref=None):
-        n = self.plant.ndof
-        self.integral = np.zeros(n)
-        self.q_filtered = None
-        self.saturated = False
-        if meas is None or ref is None:
-            return
-        q, _ = self.dofs(meas)
-        self.q_filtered = q.copy()
-        # Bumpless: the integrator takes over the force the magnets exert now.
-        plant = self.plant
-        now = plant.generalized_force(plant.force(
-            meas.gaps, plant.flux_from_current(meas.gaps, meas.currents)))
-        command = now + plant.gravity
-        self.integral = command - self.kp * (ref.position - q)
-
-    def compute(self, t, meas, flux, ref):
-        plant = self.plant
+    def pack(self):
+        """Constants of the kernels, in the order ``_pid_views`` reads them."""
         g = self.gains
-        q = plant.dofs_from_gaps(meas.gaps)
-        if self.q_filtered is None:
-            self.q_filtered = q.copy()
-        previous = self.q_filtered
-        self.q_filtered = self.filter * previous + (1.0 - self.filter) * q
-        rate = (self.q_filtered - previous) / self.dt
-        e = ref.position - q
-        if not self.saturated and g.integral_time > 0.0:
-            self.integral = self.integral + self.ki * e * self.dt
-        command = self.kp * e + self.kd * (ref.velocity - rate) + self.integral
-        command = command - plant.gravity  # the magnets carry the weight
-        forces = self.alloc @ command
-        i_ref = self.i_bias.copy()
-        for f, (a, b) in zip(forces, self.pairs):
-            ic = f / (4.0 * self.k_force[a] * self.i_bias[a]) if self.i_bias[a] > 0 else 0.0
-            i_ref[a] = max(self.i_bias[a] + ic, 0.0)
-            i_ref[b] = max(self.i_bias[b] - ic, 0.0)
-        for f, c in zip(forces[len(self.pairs):], self.single):
-            k, i0 = self.k_force[c], self.i_bias[c]
+        self.STATE_SIZE = 2 * self.plant.ndof + 2  # integral, filtered q, has_q, saturated
+        return pack(self.filter, float(g.integral_time > 0.0), g.voltage_limit,
+                    g.current_bandwidth, len(self.pairs), len(self.single), self.kp, self.kd,
+                    self.ki, self.i_bias, self.k_force, np.ravel(self.pairs), self.single,
+                    self.alloc)
+
+
+@njit
+def _pid_views(p, nd, nc):
+    """Views of the packed PID constants (see ``Pid.pack``)."""
+    npairs, nsingle = int(p[4]), int(p[5])
+    o = 6
+    kp, kd, ki = p[o:o + nd], p[o + nd:o + 2 * nd], p[o + 2 * nd:o + 3 * nd]
+    o += 3 * nd
+    i_bias, k_force = p[o:o + nc], p[o + nc:o + 2 * nc]
+    o += 2 * nc
+    pairs = p[o:o + 2 * npairs]
+    o += 2 * npairs
+    single = p[o:o + nsingle]
+    o += nsingle
+    alloc = p[o:o + (npairs + nsingle) * nd].reshape((npairs + nsingle, nd))
+    return kp, kd, ki, i_bias, k_force, pairs, single, alloc
+
+
+@njit
+def pid_reset(pa, p, s, gaps, rates, currents, flux, ref, has_meas):
+    """
+    Bumpless start: the integrator takes over the force the magnets exert now.
+
+    State ``s``: integral (nd), filtered position (nd), has-filtered flag, saturated flag.
+    """
+    nd, nc = pa.M.shape[0], gaps.size
+    kp = _pid_views(p, nd, nc)[0]
+    s[:] = 0.0
+    if not has_meas:
+        return
+    q = s[nd:2 * nd]
+    dofs_from_gaps(pa, gaps, q)
+    s[2 * nd] = 1.0
+    force = np.empty(nc)
+    for c in range(nc):
+        force[c] = coil_force(pa, c, gaps[c], coil_flux(pa, c, gaps[c], currents[c]))
+    now = np.empty(nd)
+    generalized_force(pa, force, now)
+    for j in range(nd):
+        s[j] = now[j] + pa.gravity[j] - kp[j] * (ref[0, j] - q[j])
+
+
+@njit
+def pid_compute(pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info):
+    """
+    One PID sample: outer PID on position, force allocation, inner current loop.
+
+    ``Q = kp e + kd (r' - y'_f) + ki int e - gravity``, pair currents ``i0 +/- f / (4 K i0)``
+    (single coils: the tangent around the hover current), ``v = R i_ref + L w_c (i_ref - i)``.
+    ``info[0]`` = largest reference current [A].
+    """
+    nd, nc = pa.M.shape[0], gaps.size
+    kp, kd, ki, i_bias, k_force, pairs, single, alloc = _pid_views(p, nd, nc)
+    filt, use_integral, v_limit, bandwidth = p[0], p[1] > 0.0, p[2], p[3]
+    integral, q_f = s[:nd], s[nd:2 * nd]
+    q = np.empty(nd)
+    dofs_from_gaps(pa, gaps, q)
+    if s[2 * nd] == 0.0:
+        q_f[:] = q
+        s[2 * nd] = 1.0
+    command = np.empty(nd)
+    for j in range(nd):
+        previous = q_f[j]
+        q_f[j] = filt * previous + (1.0 - filt) * q[j]
+        rate = (q_f[j] - previous) / dt
+        e = ref[0, j] - q[j]
+        if s[2 * nd + 1] == 0.0 and use_integral:
+            integral[j] += ki[j] * e * dt
+        command[j] = kp[j] * e + kd[j] * (ref[1, j] - rate) + integral[j] - pa.gravity[j]
+    i_ref = i_bias.copy()
+    npairs = pairs.size // 2
+    for r in range(npairs + single.size):
+        f = 0.0
+        for j in range(nd):
+            f += alloc[r, j] * command[j]
+        if r < npairs:
+            a, b = int(pairs[2 * r]), int(pairs[2 * r + 1])
+            ic = f / (4.0 * k_force[a] * i_bias[a]) if i_bias[a] > 0.0 else 0.0
+            i_ref[a] = max(i_bias[a] + ic, 0.0)
+            i_ref[b] = max(i_bias[b] - ic, 0.0)
+        else:
+            c = int(single[r - npairs])
+            k, i0 = k_force[c], i_bias[c]
             i_ref[c] = max(i0 + (f - k * i0 * i0) / (2.0 * k * i0), 0.0)
-        v = (plant.R * i_ref
-             + plant.inductance(meas.gaps) * g.current_bandwidth * (i_ref - meas.currents))
-        if g.voltage_limit > 0.0:
-            clipped = np.clip(v, -g.voltage_limit, g.voltage_limit)
-            self.saturated = bool(np.any(clipped != v))
-            v = clipped
-        return v, {'i_ref_max': float(i_ref.max())}
+    saturated = False
+    for c in range(nc):
+        v = (pa.R[c] * i_ref[c]
+             + coil_inductance(pa, c, gaps[c]) * bandwidth * (i_ref[c] - currents[c]))
+        if v_limit > 0.0 and abs(v) > v_limit:
+            v = v_limit if v > 0.0 else -v_limit
+            saturated = True
+        out[c] = v
+    if v_limit > 0.0:
+        s[2 * nd + 1] = 1.0 if saturated else 0.0
+    info[0] = i_ref.max()

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels as K
 from .base import MU0, Plant
 from ..params import Params, param
 
@@ -44,6 +45,7 @@ class Ball(Plant):
     DOFS = ('x',)
     COILS = ('coil',)
     Rig = BallRig
+    COIL_MODEL = K.BALL
     DESCRIPTION = 'Tandon et al. maglev ball: one coil, gravity, L(x) = L + 2C/x (1 DOF)'
 
     def _build(self):
@@ -57,23 +59,7 @@ class Ball(Plant):
         self.gap_min = np.full(1, r.x_min)
         self.gap_max = np.full(1, r.x_max)
         self.gravity = np.array([r.mass * r.gravity])
-
-    def inductance(self, g):
-        """``L(x) = L + 2 C / x`` [H] (eq. (3))."""
-        return self.rig.inductance + 2.0 * self.rig.c / g
-
-    def current(self, g, phi):
-        """``i = N phi / L(x)`` [A] (saturation is not modelled for the ball)."""
-        return self.N * phi / self.inductance(g)
-
-    def flux_from_current(self, g, i):
-        """``phi = L(x) i / N`` [Wb]."""
-        return self.inductance(g) * i / self.N
-
-    def force(self, g, phi):
-        """``F = C (i / x)^2`` [N] (eq. (2)), upwards, i.e. towards smaller x."""
-        i = self.current(g, phi)
-        return self.rig.c * (i / g) ** 2
+        self.ball_constants = (r.inductance, r.c)  # L(x) = L + 2C/x, F = C (i/x)^2 (2)-(3)
 
     def wrench_to_generalized(self, force, torque):
         """Map a force along +x (downwards) onto the ball."""
@@ -83,7 +69,11 @@ class Ball(Plant):
         """Positions around x0, flux of the hover current."""
         r = self.rig
         i0 = r.position * np.sqrt(r.mass * r.gravity / r.c)
-        return np.array([r.position, 0.1, self.inductance(r.position) * i0 / r.turns])
+        return np.array([r.position, 0.1, self._inductance(r.position) * i0 / r.turns])
+
+    def _inductance(self, x):
+        """``L(x) = L + 2 C / x`` [H] at ball position ``x`` [m] (eq. (3))."""
+        return self.rig.inductance + 2.0 * self.rig.c / x
 
     def clearance_box(self):
         """Half range of x around x0 within the limits [m]."""
@@ -94,5 +84,5 @@ class Ball(Plant):
         """Hover at x0 with ``C i0^2 / x0^2 = m g``."""
         r = self.rig
         i0 = r.position * np.sqrt(r.mass * r.gravity / r.c)
-        x = np.array([r.position, 0.0, self.inductance(r.position) * i0 / r.turns])
+        x = np.array([r.position, 0.0, self._inductance(r.position) * i0 / r.turns])
         return x, self.R * i0

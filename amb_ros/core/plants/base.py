@@ -14,9 +14,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels as K
 from ..params import Params, param
 
-MU0 = 4e-7 * np.pi  # permeability of free space [H/m]
+MU0 = K.MU0  # permeability of free space [H/m]
+
+
+def _coil_map(kernel, arrays, a, b):
+    """Apply a vectorized coil kernel to two (ncoil,) arrays; returns a new array."""
+    out = np.empty(arrays.g0.size)
+    kernel(arrays, np.asarray(a, dtype=float).reshape(-1), np.asarray(b, dtype=float).reshape(-1),
+           out)
+    return out
 
 
 @dataclass(frozen=True)
@@ -45,6 +54,8 @@ class PlantParams(Params):
     computation_delay: bool = param(False, '', description='apply voltage k during sample k+1')
     touchdown: bool = param(True, '', description='backup bearing stops the rotor at the '
                             'clearance (else the gap limit is ignored)')
+    restitution: float = param(0.0, '', 0.0, 1.0, 'coefficient of restitution of a touchdown '
+                               '(0 = plastic)')
     watchdog_ms: float = param(50.0, 'ms', 0.0, 1e4, 'time without a valid voltage before the '
                                'safe action (coils de-energized)')
 
@@ -68,6 +79,7 @@ class Plant:
     """
 
     NAME = ''
+    COIL_MODEL = K.RELUCTANCE
     DOFS = ()
     COILS = ()
     Rig = Params
@@ -81,19 +93,31 @@ class Plant:
         self.nx = 2 * self.ndof + self.ncoil
         self.gravity = np.zeros(self.ndof)
         self.g_iron = np.zeros(self.ncoil)
-        self.rotor_speed = 0.0
-        self.frozen_flux = False
+        self.rotor_speed = 0.0  # nominal rotor speed [rad/s]; at runtime it is passed in
         self._build()
         self.Minv = np.linalg.inv(self.M)
         self.J_pinv = np.linalg.pinv(self.J)
-        self.JT = np.ascontiguousarray(self.J.T)
-        self.inv_area = 1.0 / self.area
-        self.inv_n = 1.0 / self.N
-        self.inv_mu0_n = 1.0 / (MU0 * self.N)
-        self.inv_mu0_area = 1.0 / (MU0 * self.area)
         self.b_sat = float(self.options.b_sat)
         self.sat_gap = 20.0 * np.abs(self.g0)  # saturated iron as an air gap [m]
         self.gap_stop = np.minimum(self.gap_min, self.gap_max)  # smallest reachable gap [m]
+        self.arrays = self._arrays()
+
+    def _arrays(self):
+        """Build the immutable ``PlantArrays`` the compiled kernels take."""
+        a, lim = K.contact_rows(self.J, self.g0, self.gap_min, self.gap_max)
+        f = np.ascontiguousarray
+        ball = getattr(self, 'ball_constants', (0.0, 0.0))
+        return K.PlantArrays(
+            J=f(self.J, dtype=float), J_pinv=f(self.J_pinv), g0=f(self.g0, dtype=float),
+            M=f(self.M, dtype=float), Minv=f(self.Minv), gravity=f(self.gravity, dtype=float),
+            gyro=f(self.gyroscopic_matrix(), dtype=float), R=f(self.R, dtype=float),
+            N=f(self.N, dtype=float), area=f(self.area, dtype=float),
+            g_iron=f(self.g_iron, dtype=float), gap_stop=f(self.gap_stop, dtype=float),
+            sat_gap=f(self.sat_gap, dtype=float), contact_a=a, contact_lim=lim,
+            coil_model=int(self.COIL_MODEL), b_sat=self.b_sat, ball_l=float(ball[0]),
+            ball_c=float(ball[1]), unidirectional=bool(self.options.unidirectional),
+            touchdown=bool(self.options.touchdown),
+            restitution=float(self.options.restitution))
 
     # -- names -----------------------------------------------------------------------------
     @property
@@ -107,68 +131,27 @@ class Plant:
         n = self.ndof
         return x[:n], x[n:2 * n], x[2 * n:]
 
-    # -- coils (reluctance model) ----------------------------------------------------------
+    # -- coils (compiled maps of ``kernels``, vectorized over the coils) ---------------------
     def current(self, g, phi):
         """
-        Coil current from gap and flux (Ampere's law, Baloh et al. Sec. 2, i = R(g) phi / N).
+        Coil currents [A] from gaps [m] and fluxes [Wb], shape (ncoil,).
 
-        Parameters
-        ----------
-        g : ndarray, shape (ncoil,)
-            Air gaps [m].
-        phi : ndarray, shape (ncoil,)
-            Coil fluxes [Wb].
-
-        Returns
-        -------
-        ndarray, shape (ncoil,)
-            Currents [A]. With ``b_sat`` set the iron adds the MMF
-            ``sat_gap w ln(1 + exp((|B| - B_sat) / w))`` (knee width ``w = 0.05 B_sat``):
-            nil below B_sat, and beyond it the saturated iron acts as an extra air gap
-            ``sat_gap = 20 g0`` (relative permeability falling to 1), so the current needed
-            for more flux rises steeply but finitely.
-
+        Ampere's law ``i = R(g) phi / N`` (Baloh et al. Sec. 2) with soft core saturation
+        when ``b_sat`` is set (see ``kernels.coil_current``); the ball's ``N phi / L(x)``.
         """
-        b = phi * self.inv_area
-        mmf = (2.0 * g + self.g_iron) * b
-        if self.b_sat > 0.0:
-            w = 0.05 * self.b_sat  # knee width
-            excess = w * np.logaddexp(0.0, (np.abs(b) - self.b_sat) / w)  # ~ max(|B| - B_sat, 0)
-            mmf = mmf + self.sat_gap * np.sign(b) * excess
-        return mmf * self.inv_mu0_n
+        return _coil_map(K.currents, self.arrays, g, phi)
 
     def flux_from_current(self, g, i):
-        """
-        Coil flux from gap and current for unsaturated iron (Baloh et al. eq. (24)).
-
-        Parameters
-        ----------
-        g, i : ndarray, shape (ncoil,)
-            Air gaps [m] and currents [A].
-
-        Returns
-        -------
-        ndarray, shape (ncoil,)
-            Fluxes [Wb].
-
-        """
-        return MU0 * self.area * self.N * i / (2.0 * g + self.g_iron)
+        """Coil fluxes [Wb] from gaps [m] and currents [A], unsaturated (Baloh et al. (24))."""
+        return _coil_map(K.fluxes, self.arrays, g, i)
 
     def force(self, g, phi):
-        """
-        Attractive coil force, ``F = -1/2 dR/dg phi^2 = phi^2 / (mu0 A)`` (Baloh et al. (5)).
-
-        Returns
-        -------
-        ndarray, shape (ncoil,)
-            Forces [N] (always >= 0: a magnet only pulls).
-
-        """
-        return phi * phi * self.inv_mu0_area
+        """Attractive coil forces [N] (>= 0), ``phi^2 / (mu0 A)`` (Baloh et al. (5))."""
+        return _coil_map(K.forces, self.arrays, g, phi)
 
     def inductance(self, g):
-        """Small-signal coil inductance ``N^2 / R(g)`` [H], shape (ncoil,)."""
-        return MU0 * self.area * self.N ** 2 / (2.0 * g + self.g_iron)
+        """Small-signal coil inductances [H], ``N^2 / R(g)`` (ball: ``L + 2C/x``)."""
+        return _coil_map(K.inductances, self.arrays, g, np.zeros(self.ncoil))
 
     def electrical_rate(self):
         """
@@ -200,9 +183,9 @@ class Plant:
         """Generalized magnetic force ``-J^T F`` on the DOFs [N or N m], shape (ndof,)."""
         return -self.J.T @ f
 
-    def gyroscopic(self, qdot):
-        """Gyroscopic generalized force [N m]; zero except on spinning rotors."""
-        return 0.0
+    def gyroscopic_matrix(self):
+        """Gyroscopic matrix per unit rotor speed [kg m^2], shape (ndof, ndof); zero here."""
+        return np.zeros((self.ndof, self.ndof))
 
     def wrench_to_generalized(self, force, torque):
         """
@@ -222,9 +205,9 @@ class Plant:
         """
         raise NotImplementedError
 
-    def rhs(self, t, x, v, d):
+    def rhs(self, t, x, v, d, speed=None, frozen=False):
         """
-        State derivative ``f(t, x, v, d)``.
+        State derivative ``f(t, x, v, d)`` (the compiled ``kernels.rhs``).
 
         Parameters
         ----------
@@ -236,72 +219,36 @@ class Plant:
             Coil voltages [V].
         d : ndarray, shape (ndof,)
             Generalized disturbance [N or N m].
+        speed : float, optional
+            Rotor speed [rad/s] (operating point; the rig's nominal speed by default).
+        frozen : bool
+            Ideal-force actuator: the fluxes are held.
 
         Returns
         -------
         ndarray, shape (nx,)
 
         """
-        n = self.ndof
-        q, qd, phi = x[:n], x[n:2 * n], x[2 * n:]
-        # The rotor cannot pass the backup bearing; an RK4 stage may, so the field is
-        # evaluated with the gap held at the stop (a negative gap would be nonsense).
-        g = np.maximum(self.g0 + self.J @ q, self.gap_stop)
-        f = self.force(g, phi)
         out = np.empty(self.nx)
-        out[:n] = qd
-        out[n:2 * n] = self.Minv @ (d + self.gravity + self.gyroscopic(qd) - self.JT @ f)
-        if self.frozen_flux:  # ideal force actuator: the flux (hence force) is held
-            out[2 * n:] = 0.0
-            return out
-        phid = (v - self.R * self.current(g, phi)) * self.inv_n
-        if self.options.unidirectional:
-            # The amplifier's diodes block negative current: the flux stops at zero.
-            phid[(phi <= 0.0) & (phid < 0.0)] = 0.0
-        out[2 * n:] = phid
+        K.rhs(self.arrays, self.rotor_speed if speed is None else float(speed), bool(frozen),
+              np.asarray(x, dtype=float), np.asarray(v, dtype=float),
+              np.asarray(d, dtype=float), out, np.empty(self.ndof))
         return out
 
     def constrain(self, x):
         """
-        Apply the backup bearing: no gap below ``gap_min`` or above ``gap_max``.
-
-        The rotor stops at the clearance (the closing velocity is removed, an inelastic
-        touchdown); a coil flux of a unidirectional amplifier stays non-negative.
+        Apply the backup bearing (an impact in the mass-matrix metric, ``kernels.constrain``).
 
         Returns
         -------
         ndarray, shape (nx,)
-            The constrained state (a copy when changed).
+            The constrained state (a copy).
         bool
             True when a limit was active.
 
         """
-        if self.options.unidirectional:
-            phi = x[2 * self.ndof:]
-            if np.any(phi < 0.0):
-                x = x.copy()
-                x[2 * self.ndof:] = np.maximum(phi, 0.0)
-        if not self.options.touchdown:
-            return x, False
-        n = self.ndof
-        g = self.g0 + self.J @ x[:n]
-        if (g - self.gap_min).min() >= 0.0 and (self.gap_max - g).min() >= 0.0:
-            return x, False
-        x = x.copy()
-        for _ in range(3):
-            g = self.g0 + self.J @ x[:n]
-            viol = np.where(g < self.gap_min, g - self.gap_min,
-                            np.where(g > self.gap_max, g - self.gap_max, 0.0))
-            k = int(np.argmax(np.abs(viol)))
-            if viol[k] == 0.0:
-                break
-            row = self.J[k]
-            norm2 = row @ row
-            x[:n] -= viol[k] * row / norm2
-            rate = row @ x[n:2 * n]
-            if rate * viol[k] > 0.0:  # still moving into the wall
-                x[n:2 * n] -= rate * row / norm2
-        return x, True
+        x = np.array(x, dtype=float)
+        return x, bool(K.constrain(self.arrays, x))
 
     # -- operating point -------------------------------------------------------------------
     def equilibrium(self):

@@ -71,10 +71,21 @@ class Shaft(Plant):
         self.rotor_speed = r.rotor_speed
         self.D = MU0 * r.area * r.turns ** 2 / 4.0  # eq. (8) constant [N m^2/A^2]
 
-    def gyroscopic(self, qdot):
-        """``jy theta'' = -p jx psi'``, ``jy psi'' = p jx theta'`` (mechanical model)."""
-        p_jx = self.rotor_speed * self.rig.jx
-        return np.array([0.0, 0.0, -p_jx * qdot[3], p_jx * qdot[2]])
+    def gyroscopic_matrix(self):
+        """
+        Gyroscopic coupling per unit speed: ``jy theta'' = -p jx psi'``, ``jy psi'' = p jx theta'``.
+
+        Returns
+        -------
+        ndarray, shape (4, 4)
+            ``G`` with the generalized force ``p G qdot`` [kg m^2].
+
+        """
+        jx = self.rig.jx
+        g = np.zeros((4, 4))
+        g[2, 3] = -jx
+        g[3, 2] = jx
+        return g
 
     def wrench_to_generalized(self, force, torque):
         """Tool forces Fy, Fz at ``lb`` (torques -Fz lb on theta, Fy lb on psi)."""

@@ -1,0 +1,438 @@
+"""
+Compiled maths of every rig: coil maps, the state derivative and the backup-bearing contact.
+
+A ``Plant`` object validates its constants and builds, once, the immutable ``PlantArrays``
+these kernels take; the per-sample maths then runs without the interpreter. Everything varying
+at runtime (the rotor speed, the ideal-force actuator mode) is passed in explicitly, the way
+python-control's ``updfcn(t, x, u, params)`` takes its parameters. Shapes: ``nd`` DOFs,
+``nc`` coils, state ``x = [q (nd), qdot (nd), phi (nc)]``.
+"""
+
+from collections import namedtuple
+
+import numpy as np
+
+from ..jit import njit
+
+MU0 = 4e-7 * np.pi  # permeability of free space [H/m]
+
+RELUCTANCE = 0  # coil model: i = R(g) phi / N, F = phi^2 / (mu0 A) (Baloh et al. (5), (24))
+BALL = 1        # coil model: L(x) = L + 2C/x, F = C (i/x)^2 (Tandon et al. (2)-(3))
+
+PlantArrays = namedtuple('PlantArrays', (
+    'J',            # (nc, nd) gap Jacobian, g = g0 + J q [m/m or m/rad]
+    'J_pinv',       # (nd, nc) least-squares DOFs from gaps
+    'g0',           # (nc,) nominal gaps [m]
+    'M',            # (nd, nd) mass matrix [kg or kg m^2]
+    'Minv',         # (nd, nd)
+    'gravity',      # (nd,) weight as a generalized force [N or N m]
+    'gyro',         # (nd, nd) gyroscopic matrix per unit rotor speed [kg m^2]
+    'R',            # (nc,) coil resistances [Ohm]
+    'N',            # (nc,) turns
+    'area',         # (nc,) pole areas [m^2]
+    'g_iron',       # (nc,) iron path as an equivalent gap [m]
+    'gap_stop',     # (nc,) smallest reachable gap [m]
+    'sat_gap',      # (nc,) saturated iron as an extra gap [m]
+    'contact_a',    # (ncon, nd) backup-bearing constraints a.q >= lim (unique rows)
+    'contact_lim',  # (ncon,) [m]
+    'coil_model',   # RELUCTANCE or BALL
+    'b_sat',        # core saturation flux density [T] (0 = linear iron)
+    'ball_l',       # BALL: inductance without the ball L [H]
+    'ball_c',       # BALL: force constant C [N m^2/A^2]
+    'unidirectional',  # amplifier passes no negative current (flux stays >= 0)
+    'touchdown',    # the backup bearing stops the rotor
+    'restitution',  # coefficient of restitution of a touchdown (0 = plastic)
+))
+
+
+def contact_rows(J, g0, gap_min, gap_max):
+    """
+    Unique backup-bearing constraints ``a . q >= lim`` of the gap limits.
+
+    Each coil gives ``g >= gap_min`` and ``g <= gap_max``; the upper limit of a coil is often
+    the lower limit of the opposite one (same row, same limit), so duplicates are dropped to
+    keep the contact problem regular.
+
+    Returns
+    -------
+    a : ndarray, shape (ncon, nd)
+    lim : ndarray, shape (ncon,)
+        [m]
+
+    """
+    rows, lims = [], []
+    for c in range(J.shape[0]):
+        for a, lim in ((J[c], gap_min[c] - g0[c]), (-J[c], g0[c] - gap_max[c])):
+            scale = np.abs(a).max()
+            if scale == 0.0:
+                continue
+            if any(np.allclose(a, r, atol=1e-12 * scale) and abs(lim - m) <= 1e-12
+                   for r, m in zip(rows, lims)):
+                continue
+            rows.append(np.asarray(a, dtype=float))
+            lims.append(float(lim))
+    nd = J.shape[1]
+    return np.array(rows, dtype=float).reshape(-1, nd), np.array(lims, dtype=float)
+
+
+# -- coil maps -----------------------------------------------------------------------------
+@njit
+def coil_current(pa, c, g, phi):
+    """
+    Current of coil ``c`` [A] at gap ``g`` [m] and flux ``phi`` [Wb].
+
+    Reluctance model (Ampere's law, Baloh et al. Sec. 2): ``i = (2 g + g_iron) B / (mu0 N)``
+    with ``B = phi / A``; with ``b_sat`` the iron adds the MMF
+    ``sat_gap w ln(1 + exp((|B| - B_sat) / w))`` (knee ``w = 0.05 B_sat``), so beyond B_sat
+    the saturated iron acts as the extra gap ``sat_gap``. Ball: ``i = N phi / L(x)``.
+    """
+    if pa.coil_model == BALL:
+        return pa.N[c] * phi / (pa.ball_l + 2.0 * pa.ball_c / g)
+    b = phi / pa.area[c]
+    mmf = (2.0 * g + pa.g_iron[c]) * b
+    if pa.b_sat > 0.0:
+        w = 0.05 * pa.b_sat
+        excess = w * np.logaddexp(0.0, (abs(b) - pa.b_sat) / w)  # ~ max(|B| - B_sat, 0)
+        mmf += pa.sat_gap[c] * np.sign(b) * excess
+    return mmf / (MU0 * pa.N[c])
+
+
+@njit
+def coil_flux(pa, c, g, i):
+    """Flux of coil ``c`` [Wb] from gap [m] and current [A], unsaturated (Baloh et al. (24))."""
+    if pa.coil_model == BALL:
+        return (pa.ball_l + 2.0 * pa.ball_c / g) * i / pa.N[c]
+    return MU0 * pa.area[c] * pa.N[c] * i / (2.0 * g + pa.g_iron[c])
+
+
+@njit
+def coil_force(pa, c, g, phi):
+    """
+    Attractive force of coil ``c`` [N] (>= 0: a magnet only pulls).
+
+    Reluctance: ``F = phi^2 / (mu0 A)`` (Baloh et al. (5)); ball: ``F = C (i / x)^2``
+    (Tandon et al. (2)).
+    """
+    if pa.coil_model == BALL:
+        i = coil_current(pa, c, g, phi)
+        return pa.ball_c * (i / g) ** 2
+    return phi * phi / (MU0 * pa.area[c])
+
+
+@njit
+def coil_inductance(pa, c, g):
+    """Small-signal inductance of coil ``c`` [H]: ``N^2 / R(g)`` or ``L + 2C/x``."""
+    if pa.coil_model == BALL:
+        return pa.ball_l + 2.0 * pa.ball_c / g
+    return MU0 * pa.area[c] * pa.N[c] ** 2 / (2.0 * g + pa.g_iron[c])
+
+
+@njit
+def gap(pa, c, q):
+    """Air gap of coil ``c`` [m], ``g = g0 + J q`` (``q`` may be the whole state)."""
+    g = pa.g0[c]
+    for j in range(pa.J.shape[1]):
+        g += pa.J[c, j] * q[j]
+    return g
+
+
+@njit
+def gap_rate(pa, c, qd):
+    """Rate of the air gap of coil ``c`` [m/s], ``J qdot``."""
+    r = 0.0
+    for j in range(pa.J.shape[1]):
+        r += pa.J[c, j] * qd[j]
+    return r
+
+
+@njit
+def dofs_from_gaps(pa, gaps, out):
+    """Least-squares DOF positions from gaps, ``J^+ (g - g0)``, into ``out`` (nd,)."""
+    for j in range(out.size):
+        s = 0.0
+        for c in range(gaps.size):
+            s += pa.J_pinv[j, c] * (gaps[c] - pa.g0[c])
+        out[j] = s
+
+
+@njit
+def dof_rates(pa, rates, out):
+    """DOF velocities from gap rates, ``J^+ gdot``, into ``out`` (nd,)."""
+    for j in range(out.size):
+        s = 0.0
+        for c in range(rates.size):
+            s += pa.J_pinv[j, c] * rates[c]
+        out[j] = s
+
+
+@njit
+def generalized_force(pa, forces, out):
+    """Generalized magnetic force ``-J^T F`` [N or N m] into ``out`` (nd,)."""
+    for j in range(out.size):
+        s = 0.0
+        for c in range(forces.size):
+            s -= pa.J[c, j] * forces[c]
+        out[j] = s
+
+
+# -- dynamics ------------------------------------------------------------------------------
+@njit
+def rhs(pa, speed, frozen, x, v, d, out, work):
+    """
+    State derivative ``f(x, v, d)`` into ``out`` (nx,).
+
+    Mechanics ``M qdd = d + gravity + speed * gyro qd - J^T F``; Faraday's law per coil
+    ``N dphi/dt = v - R i`` (Baloh et al. (3)). The field is evaluated with the gap held at the
+    stop (an RK4 stage may pass it), and with a unidirectional amplifier with the flux clamped
+    at zero: its diodes block negative current, so a stage flux below zero carries neither
+    current nor force and the flux stops there.
+
+    Parameters
+    ----------
+    pa : PlantArrays
+    speed : float
+        Rotor speed [rad/s] (operating point).
+    frozen : bool
+        Ideal-force actuator: the fluxes (hence forces) are held.
+    x : ndarray, shape (nx,)
+    v : ndarray, shape (nc,)
+        Coil voltages [V].
+    d : ndarray, shape (nd,)
+        Generalized disturbance [N or N m].
+    out : ndarray, shape (nx,)
+    work : ndarray, shape (>= nd,)
+        Scratch.
+
+    """
+    nd = d.size
+    nc = v.size
+    for j in range(nd):
+        out[j] = x[nd + j]
+        s = d[j] + pa.gravity[j]
+        if speed != 0.0:
+            for k in range(nd):
+                s += speed * pa.gyro[j, k] * x[nd + k]
+        work[j] = s
+    for c in range(nc):
+        g = max(gap(pa, c, x), pa.gap_stop[c])
+        phi = x[2 * nd + c]
+        if pa.unidirectional and phi < 0.0:
+            phi = 0.0
+        f = coil_force(pa, c, g, phi)
+        for j in range(nd):
+            work[j] -= pa.J[c, j] * f
+        if frozen:
+            out[2 * nd + c] = 0.0
+            continue
+        phid = (v[c] - pa.R[c] * coil_current(pa, c, g, phi)) / pa.N[c]
+        if pa.unidirectional and phi <= 0.0 and phid < 0.0:
+            phid = 0.0
+        out[2 * nd + c] = phid
+    for j in range(nd):
+        s = 0.0
+        for k in range(nd):
+            s += pa.Minv[j, k] * work[k]
+        out[nd + j] = s
+
+
+@njit
+def _solve_small(a, b, n):
+    """Solve ``a[:n, :n] y = b[:n]`` in place by Gaussian elimination with pivoting."""
+    for col in range(n):
+        piv = col
+        for r in range(col + 1, n):
+            if abs(a[r, col]) > abs(a[piv, col]):
+                piv = r
+        if piv != col:
+            for k in range(n):
+                a[col, k], a[piv, k] = a[piv, k], a[col, k]
+            b[col], b[piv] = b[piv], b[col]
+        for r in range(col + 1, n):
+            m = a[r, col] / a[col, col]
+            for k in range(col, n):
+                a[r, k] -= m * a[col, k]
+            b[r] -= m * b[col]
+    for r in range(n - 1, -1, -1):
+        s = b[r]
+        for k in range(r + 1, n):
+            s -= a[r, k] * b[k]
+        b[r] = s / a[r, r]
+
+
+@njit
+def _project(pa, y, target, active, rows_out, n_active):
+    """
+    Minimal change of ``y`` in the mass-matrix metric that meets ``a_i . y = target_i``.
+
+    ``y += M^-1 A^T mu`` with ``(A M^-1 A^T) mu = target - A y`` over the ``n_active`` rows
+    listed in ``active``; the multipliers are returned in ``rows_out`` (>= 0 pushes outwards).
+    """
+    a = pa.contact_a
+    nd = y.size
+    gram = np.empty((n_active, n_active))
+    rhs_ = np.empty(n_active)
+    for i in range(n_active):
+        ri = active[i]
+        s = target[ri]
+        for j in range(nd):
+            s -= a[ri, j] * y[j]
+        rhs_[i] = s
+        for k in range(n_active):
+            rk = active[k]
+            g = 0.0
+            for j in range(nd):
+                for m in range(nd):
+                    g += a[ri, j] * pa.Minv[j, m] * a[rk, m]
+            gram[i, k] = g
+    _solve_small(gram, rhs_, n_active)
+    for i in range(n_active):
+        rows_out[i] = rhs_[i]
+        ri = active[i]
+        for j in range(nd):
+            for m in range(nd):
+                y[j] += pa.Minv[j, m] * a[ri, m] * rhs_[i]
+
+
+@njit
+def _contact_solve(pa, y, target, candidate):
+    """
+    Active-set solution of ``a_i . y >= target_i`` (rows with ``candidate``) in the M metric.
+
+    Rows are added while violated and dropped while their multiplier is negative (the
+    contact would pull), a few passes of the classic active-set method on at most ``ncon``
+    rows. ``y`` (nd,) is changed in place.
+    """
+    a = pa.contact_a
+    ncon = a.shape[0]
+    nd = y.size
+    active = np.zeros(ncon, dtype=np.int64)
+    mu = np.zeros(ncon)
+    base = y.copy()
+    chosen = np.zeros(ncon, dtype=np.bool_)
+    for _ in range(2 * ncon + 2):
+        # Most violated candidate row not yet chosen, measured on the present y.
+        worst, k_worst = -1e-15, -1
+        for i in range(ncon):
+            if not candidate[i] or chosen[i]:
+                continue
+            s = -target[i]
+            for j in range(nd):
+                s += a[i, j] * y[j]
+            norm = 0.0
+            for j in range(nd):
+                norm += a[i, j] * a[i, j]
+            s /= np.sqrt(norm)
+            if s < worst:
+                worst, k_worst = s, i
+        if k_worst < 0:
+            return
+        chosen[k_worst] = True
+        while True:
+            n = 0
+            for i in range(ncon):
+                if chosen[i]:
+                    active[n] = i
+                    n += 1
+            for j in range(nd):
+                y[j] = base[j]
+            _project(pa, y, target, active, mu, n)
+            drop = -1
+            for i in range(n):
+                if mu[i] < 0.0 and (drop < 0 or mu[i] < mu[drop]):
+                    drop = i
+            if drop < 0 or n == 1:
+                break
+            chosen[active[drop]] = False
+
+
+@njit
+def constrain(pa, x):
+    """
+    Apply the backup bearing and the unidirectional amplifier to ``x`` in place.
+
+    Touchdown is an impact in the mass-matrix metric: the position is projected onto the
+    admissible set (``a . q >= lim`` for every gap limit) by the smallest change in
+    ``(dq)^T M dq``, and the velocity along the contact normals is removed (restitution e:
+    reversed by e) by the impulse that changes the kinetic energy least, ``qd += M^-1 A^T
+    lambda`` with ``A qd+ = -e A qd-`` on the approaching contacts. With e <= 1 the kinetic
+    energy cannot rise, and several contacts at once (a flat drop onto both bearings) are
+    solved together, so a symmetric landing stays symmetric.
+
+    Returns
+    -------
+    bool
+        True when a limit was active.
+
+    """
+    nd = pa.M.shape[0]
+    nc = pa.g0.size
+    if pa.unidirectional:
+        for c in range(nc):
+            if x[2 * nd + c] < 0.0:
+                x[2 * nd + c] = 0.0
+    if not pa.touchdown:
+        return False
+    a = pa.contact_a
+    ncon = a.shape[0]
+    hit = False
+    violated = np.zeros(ncon, dtype=np.bool_)
+    for i in range(ncon):
+        s = 0.0
+        for j in range(nd):
+            s += a[i, j] * x[j]
+        if s < pa.contact_lim[i]:
+            violated[i] = True
+            hit = True
+    if not hit:
+        return False
+    q = x[:nd].copy()
+    _contact_solve(pa, q, pa.contact_lim, violated)
+    x[:nd] = q
+    # Contacts now closed (at the limit within rounding) and approaching get the impulse.
+    touching = np.zeros(ncon, dtype=np.bool_)
+    target = np.zeros(ncon)
+    qd = x[nd:2 * nd].copy()
+    any_touch = False
+    for i in range(ncon):
+        s = -pa.contact_lim[i]
+        rate = 0.0
+        for j in range(nd):
+            s += a[i, j] * q[j]
+            rate += a[i, j] * qd[j]
+        if s <= 1e-12 * (1.0 + abs(pa.contact_lim[i])) and rate < 0.0:
+            touching[i] = True
+            target[i] = -pa.restitution * rate
+            any_touch = True
+    if any_touch:
+        _contact_solve(pa, qd, target, touching)
+        x[nd:2 * nd] = qd
+    return True
+
+
+# -- the coil maps over every coil (for the Python API and the design steps) ---------------
+@njit
+def currents(pa, g, phi, out):
+    """Coil currents [A] of gaps ``g`` [m] and fluxes ``phi`` [Wb] into ``out`` (nc,)."""
+    for c in range(out.size):
+        out[c] = coil_current(pa, c, g[c], phi[c])
+
+
+@njit
+def fluxes(pa, g, i, out):
+    """Coil fluxes [Wb] of gaps [m] and currents [A] into ``out`` (nc,)."""
+    for c in range(out.size):
+        out[c] = coil_flux(pa, c, g[c], i[c])
+
+
+@njit
+def forces(pa, g, phi, out):
+    """Coil forces [N] of gaps [m] and fluxes [Wb] into ``out`` (nc,)."""
+    for c in range(out.size):
+        out[c] = coil_force(pa, c, g[c], phi[c])
+
+
+@njit
+def inductances(pa, g, unused, out):
+    """Coil inductances [H] at gaps [m] into ``out`` (nc,)."""
+    for c in range(out.size):
+        out[c] = coil_inductance(pa, c, g[c])
