@@ -19,10 +19,10 @@ with ``L(x1) = L`` this is exactly the paper's (11) solved for u. The current is
 
 from dataclasses import dataclass
 
-import numpy as np
-
-from .base import Law, LawError, chain_coefficients
+from .base import Law, LawError, chain_coefficients, pack
+from ..jit import njit
 from ..params import Params, param
+from ..plants.kernels import coil_inductance
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,10 @@ class ExplicitFl(Law):
     """Tandon et al. (10)-(11) on the full ball model."""
 
     NAME = 'explicit_fl'
+    KIND = 6
     PLANTS = ('ball',)
+    STATE = ('w3',)
+    STATE_SIZE = 0
     Gains = ExplicitFlGains
     DESCRIPTION = 'Tandon et al. explicit feedback linearization (10)-(11)'
 
@@ -48,20 +51,42 @@ class ExplicitFl(Law):
         self.k = chain_coefficients(self.gains.poles)
         rig = self.plant.rig
         self.c, self.m, self.g, self.R = rig.c, rig.mass, rig.gravity, rig.resistance
+        self.STATE_SIZE = 0
+        self.params = pack(self.k, self.c, self.m, self.g, self.gains.current_floor)
 
     def coordinates(self, x1, x2, x3):
         """Return the linearizing coordinates ``(w1, w2, w3)`` of (10)."""
-        return x1, x2, self.g - self.c / self.m * (x3 / x1) ** 2
+        return x1, x2, tandon_w3(self.c, self.m, self.g, float(x1), float(x3))
 
-    def compute(self, t, meas, flux, ref):
-        x1 = float(meas.gaps[0])
-        x2 = float(meas.gap_rates[0])
-        x3 = float(meas.currents[0])
-        w = np.array(self.coordinates(x1, x2, x3))
-        err = w - np.array([ref.position[0], ref.velocity[0], ref.acceleration[0]])
-        v = ref.jerk[0] - self.k @ err
-        c, m = self.c, self.m
-        i = max(x3, self.gains.current_floor)
-        i_dot = (2.0 * c / m * i * i * x2 / x1 ** 3 - v) * m * x1 * x1 / (2.0 * c * i)
-        u = self.R * x3 - 2.0 * c * x2 * x3 / x1 ** 2 + self.plant.inductance(x1) * i_dot
-        return np.array([u]), {'w3': w[2]}
+
+# -- kernels -------------------------------------------------------------------------------
+@njit
+def tandon_w3(c, m, g, x1, x3):
+    """Tandon et al. (10): ``w3 = g - (C/m) (x3 / x1)^2`` [m/s^2]."""
+    return g - c / m * (x3 / x1) ** 2
+
+
+@njit
+def explicit_fl_reset(pa, p, s, gaps, rates, currents, flux, ref, has_meas):
+    """Reset nothing: the law is static."""
+
+
+@njit
+def explicit_fl_compute(pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info):
+    """
+    Tandon et al. (11) on the full model: the voltage that gives ``w3' = v``.
+
+    ``v = r''' - k . (w - r)`` places the chain's poles; ``p`` = k (3), C, m, g, current
+    floor (``ExplicitFl.design``). ``info[0]`` = w3.
+    """
+    c, m, g, floor = p[3], p[4], p[5], p[6]
+    x1, x2, x3 = gaps[0], rates[0], currents[0]
+    w3 = tandon_w3(c, m, g, x1, x3)
+    v = ref[3, 0] - (p[0] * (x1 - ref[0, 0]) + p[1] * (x2 - ref[1, 0])
+                     + p[2] * (w3 - ref[2, 0]))
+    i = max(x3, floor)
+    # w3' = (2C/m) (x3^2 / x1^3) x2 - (2C/m) (x3 / x1^2) x3' solved for x3' (floored current).
+    i_dot = (2.0 * c / m * i * i * x2 / x1 ** 3 - v) * m * x1 * x1 / (2.0 * c * i)
+    # L(x1) x3' = u - R x3 + 2C x2 x3 / x1^2 (plants/ball.py) solved for u.
+    out[0] = pa.R[0] * x3 - 2.0 * c * x2 * x3 / x1 ** 2 + coil_inductance(pa, 0, x1) * i_dot
+    info[0] = w3

@@ -31,8 +31,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import Law, LawError, chain_coefficients
+from .base import Law, LawError, chain_coefficients, pack, reference_array
+from ..jit import njit
 from ..params import Params, param
+from ..plants.kernels import dof_rates, dofs_from_gaps
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,8 @@ class _BeamLinearization(Law):
 
     PLANTS = ('beam',)
     NEEDS_FLUX = True
+    STATE = ('z1', 'z3', 'h2_error')
+    STATE_SIZE = 0
 
     def design(self):
         if len(self.gains.poles) != 3:
@@ -69,34 +73,18 @@ class _BeamLinearization(Law):
         self.c1 = self.plant.c1
         self.n = self.plant.rig.turns
         self.area = self.plant.rig.area
+        self.STATE_SIZE = 0
 
-    def chain_inputs(self, meas, phi, ref):
-        """
-        States and inputs of the linear chains (22).
-
-        Returns
-        -------
-        z3 : float
-            ``c1 (phi2^2 - phi1^2)`` [rad/s^2].
-        u1, u2 : float
-            Inputs of the theta chain [rad/s^3] and of the flux channel [Wb/s or Wb^2/s].
-        h2, h2_ref : float
-            Flux output and its reference.
-
-        """
-        theta, theta_dot = (a[0] for a in self.dofs(meas))
-        z3 = self.c1 * (phi[1] ** 2 - phi[0] ** 2)
-        z = np.array([theta - ref.position[0], theta_dot - ref.velocity[0],
-                      z3 - ref.acceleration[0]])
-        u1 = ref.jerk[0] - self.k @ z
-        h2, h2_ref = self.h2(phi)
-        return z3, u1, -self.k4 * (h2 - h2_ref), h2, h2_ref, z[0]
+    def pack(self, h2_ref, *extra):
+        """Constants of the kernels: ``k (3), k4, c1, N, h2_ref`` then the law's own."""
+        return pack(self.k, self.k4, self.c1, self.n, h2_ref, *extra)
 
 
 class FluxSum(_BeamLinearization):
     """Baloh et al. (19)-(20): h2 = (phi1 + phi2) / 2 = r."""
 
     NAME = 'fl_flux_sum'
+    KIND = 0
     Gains = FluxSumGains
     DESCRIPTION = 'Baloh et al. feedback linearization, constant flux sum (19)-(20)'
 
@@ -107,36 +95,20 @@ class FluxSum(_BeamLinearization):
         self.row_scale = self.n * np.array([1.0 / (2.0 * np.sqrt(2.0) * self.c1 * nominal),
                                             np.sqrt(2.0)])
         self.damping = 1e-12
-
-    def h2(self, phi):
-        """``h2 = (phi1 + phi2) / 2`` and ``r A`` [Wb]."""
-        return 0.5 * (phi[0] + phi[1]), self.gains.bias * self.area
-
-    def compute(self, t, meas, flux, ref):
-        phi = flux.flux
-        z3, u1, u2, h2, h2_ref, e1 = self.chain_inputs(meas, phi, ref)
-        c1 = self.c1
-        drift = -self.plant.R * meas.currents / self.n  # dphi/dt at v = 0
-        beta = np.array([[-2.0 * c1 * phi[0], 2.0 * c1 * phi[1]], [0.5, 0.5]]) / self.n  # (19)
-        alpha = np.array([2.0 * c1 * (phi[1] * drift[1] - phi[0] * drift[0]),
-                          0.5 * (drift[0] + drift[1])])                                 # (19)
-        beta = beta * self.row_scale[:, None]
-        rhs = (np.array([u1, u2]) - alpha) * self.row_scale
-        # (20) by damped least squares: exact away from phi1 + phi2 = 0.
-        v = beta.T @ np.linalg.solve(beta @ beta.T + self.damping * np.eye(2), rhs)
-        return v, {'z1': e1, 'z3': z3, 'h2_error': h2 - h2_ref}
+        self.params = self.pack(self.gains.bias * self.area, self.row_scale, self.damping)
 
 
 class FluxProduct(_BeamLinearization):
     """Baloh et al. (21): h2 = phi1 phi2 = epsilon, applied over the sample."""
 
     NAME = 'fl_flux_product'
+    KIND = 1
     Gains = FluxProductGains
     DESCRIPTION = 'Baloh et al. feedback linearization, constant flux product (21)'
 
-    def h2(self, phi):
-        """``h2 = phi1 phi2`` and ``epsilon A^2`` [Wb^2]."""
-        return phi[0] * phi[1], self.gains.epsilon * self.area ** 2
+    def design(self):
+        super().design()
+        self.params = self.pack(self.gains.epsilon * self.area ** 2)
 
     def fluxes_from_chain(self, z3, h2):
         """
@@ -155,29 +127,129 @@ class FluxProduct(_BeamLinearization):
             The positive solution [Wb].
 
         """
-        big_z, p = z3 / self.c1, h2
-        root = np.sqrt(big_z * big_z + 4.0 * p * p)
-        # phi2^2 = (Z + root) / 2, in the cancellation-free form when Z < 0.
-        phi2_sq = 0.5 * (big_z + root) if big_z >= 0.0 else 2.0 * p * p / (root - big_z)
-        phi2 = np.sqrt(phi2_sq)
-        return np.array([p / phi2, phi2])
-
-    def compute(self, t, meas, flux, ref):
-        phi = flux.flux
-        z3, u1, u2, h2, h2_ref, e1 = self.chain_inputs(meas, phi, ref)
-        dt = self.dt
-        h2_next = max(h2 + dt * u2, 1e-6 * h2_ref)  # the branch phi1 phi2 > 0
-        target = self.fluxes_from_chain(z3 + dt * u1, h2_next)
-        v = self.n * (target - phi) / dt + self.plant.R * meas.currents  # Faraday, eq. (3)
-        return v, {'z1': e1, 'z3': z3, 'h2_error': h2 - h2_ref}
+        return np.array(fluxes_from_chain(self.c1, float(z3), float(h2)))
 
     def continuous_feedback(self, meas, flux, ref):
         """``beta^-1 (u - alpha)`` of (20) with beta, alpha of (21), for comparison [V]."""
-        phi = flux.flux
-        _, u1, u2, _, _, _ = self.chain_inputs(meas, phi, ref)
+        phi = np.ascontiguousarray(flux.flux, dtype=float)
+        _, u1, u2, _, _ = beam_chain(self.plant.arrays, self.params,
+                                     np.ascontiguousarray(meas.gaps, dtype=float),
+                                     np.ascontiguousarray(meas.gap_rates, dtype=float), phi,
+                                     reference_array(ref), phi[0] * phi[1])
         c1 = self.c1
         drift = -self.plant.R * meas.currents / self.n
         beta = np.array([[-2.0 * c1 * phi[0], 2.0 * c1 * phi[1]], [phi[1], phi[0]]]) / self.n
         alpha = np.array([2.0 * c1 * (phi[1] * drift[1] - phi[0] * drift[0]),
                           phi[1] * drift[0] + phi[0] * drift[1]])
         return np.linalg.solve(beta, np.array([u1, u2]) - alpha)
+
+
+# -- kernels -------------------------------------------------------------------------------
+@njit
+def beam_chain(pa, p, gaps, rates, phi, ref, h2):
+    """
+    States and inputs of the linear chains (22) of Baloh et al.
+
+    ``z = (theta, theta', c1 (phi2^2 - phi1^2))`` about the reference,
+    ``u1 = theta_ref''' - k . z``, ``u2 = -k4 (h2 - h2_ref)``; ``h2`` is the law's flux output
+    and ``p`` starts with ``k (3), k4, c1, N, h2_ref`` (``_BeamLinearization.pack``).
+
+    Returns
+    -------
+    z3 : float
+        ``c1 (phi2^2 - phi1^2)`` [rad/s^2].
+    u1, u2 : float
+        Inputs of the theta chain [rad/s^3] and of the flux channel [Wb/s or Wb^2/s].
+    h2_error : float
+        ``h2 - h2_ref``.
+    e1 : float
+        ``theta - theta_ref`` [rad].
+
+    """
+    nd = pa.M.shape[0]
+    q = np.empty(nd)
+    qd = np.empty(nd)
+    dofs_from_gaps(pa, gaps, q)
+    dof_rates(pa, rates, qd)
+    z3 = p[4] * (phi[1] ** 2 - phi[0] ** 2)  # (18)
+    e1 = q[0] - ref[0, 0]
+    u1 = ref[3, 0] - (p[0] * e1 + p[1] * (qd[0] - ref[1, 0]) + p[2] * (z3 - ref[2, 0]))
+    h2_error = h2 - p[6]
+    return z3, u1, -p[3] * h2_error, h2_error, e1
+
+
+@njit
+def fluxes_from_chain(c1, z3, h2):
+    """
+    Positive ``(phi1, phi2)`` [Wb] of ``z3 = c1 (phi2^2 - phi1^2)`` and ``h2 = phi1 phi2 > 0``.
+
+    ``phi2^2 = (Z + sqrt(Z^2 + 4 P^2)) / 2`` with ``Z = z3 / c1``, ``P = h2``, in the
+    cancellation-free form ``2 P^2 / (sqrt(Z^2 + 4 P^2) - Z)`` when ``Z < 0``.
+    """
+    big_z, p = z3 / c1, h2
+    root = np.sqrt(big_z * big_z + 4.0 * p * p)
+    phi2_sq = 0.5 * (big_z + root) if big_z >= 0.0 else 2.0 * p * p / (root - big_z)
+    phi2 = np.sqrt(phi2_sq)
+    return p / phi2, phi2
+
+
+@njit
+def fl_reset(pa, p, s, gaps, rates, currents, flux, ref, has_meas):
+    """Reset nothing: both beam laws are static."""
+
+
+@njit
+def flux_sum_compute(pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info):
+    """
+    Baloh et al. (20) ``v = beta^-1 (u - alpha)`` with beta, alpha of (19), h2 = (phi1 + phi2)/2.
+
+    beta is inverted by damped least squares on rows scaled by ``row_scale``
+    (``v = B^T (B B^T + d I)^-1 r``, 2x2, written out), exact away from ``phi1 + phi2 = 0``.
+    ``info`` = z1, z3, h2_error.
+    """
+    c1, n = p[4], p[5]
+    s0, s1, damping = p[7], p[8], p[9]
+    z3, u1, u2, h2_error, e1 = beam_chain(pa, p, gaps, rates, flux, ref,
+                                          0.5 * (flux[0] + flux[1]))
+    drift0 = -pa.R[0] * currents[0] / n  # dphi/dt at v = 0
+    drift1 = -pa.R[1] * currents[1] / n
+    b00 = -2.0 * c1 * flux[0] / n * s0   # beta of (19), rows scaled
+    b01 = 2.0 * c1 * flux[1] / n * s0
+    b10 = 0.5 / n * s1
+    b11 = 0.5 / n * s1
+    r0 = (u1 - 2.0 * c1 * (flux[1] * drift1 - flux[0] * drift0)) * s0  # u - alpha of (19)
+    r1 = (u2 - 0.5 * (drift0 + drift1)) * s1
+    # (20) by damped least squares: det(B B^T + d I) = det(B)^2 + d tr(B B^T) + d^2 > 0.
+    a00 = b00 * b00 + b01 * b01
+    a11 = b10 * b10 + b11 * b11
+    a01 = b00 * b10 + b01 * b11
+    det_b = b00 * b11 - b01 * b10
+    det = det_b * det_b + damping * (a00 + a11) + damping * damping
+    y0 = ((a11 + damping) * r0 - a01 * r1) / det
+    y1 = ((a00 + damping) * r1 - a01 * r0) / det
+    out[0] = b00 * y0 + b10 * y1
+    out[1] = b01 * y0 + b11 * y1
+    info[0] = e1
+    info[1] = z3
+    info[2] = h2_error
+
+
+@njit
+def flux_product_compute(pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info):
+    """
+    Baloh et al. (21) over the sample: chain states one sample ahead, inverse diffeomorphism.
+
+    ``z3+ = z3 + Te u1``, ``h2+ = max(h2 + Te u2, 1e-6 h2_ref)`` (the branch phi1 phi2 > 0),
+    ``phi+ = fluxes_from_chain(z3+, h2+)`` and Faraday's law (3) over the sample,
+    ``v = N (phi+ - phi) / Te + R i``. ``info`` = z1, z3, h2_error.
+    """
+    c1, n, h2_ref = p[4], p[5], p[6]
+    h2 = flux[0] * flux[1]
+    z3, u1, u2, h2_error, e1 = beam_chain(pa, p, gaps, rates, flux, ref, h2)
+    h2_next = max(h2 + dt * u2, 1e-6 * h2_ref)
+    phi1, phi2 = fluxes_from_chain(c1, z3 + dt * u1, h2_next)
+    out[0] = n * (phi1 - flux[0]) / dt + pa.R[0] * currents[0]  # Faraday, eq. (3)
+    out[1] = n * (phi2 - flux[1]) / dt + pa.R[1] * currents[1]
+    info[0] = e1
+    info[1] = z3
+    info[2] = h2_error
