@@ -2,7 +2,7 @@
 Flux estimators: coil flux from measured current and gap, optionally blended with Faraday's law.
 
 - ``algebraic``: ``phi = mu0 A N i / (2 g)`` generalized to each rig's reluctance
-  (Baloh et al. eq. (24); ``Plant.flux_from_current``). Sensor noise passes straight through.
+  (Baloh et al. eq. (24); ``plants.kernels.coil_flux``). Sensor noise passes straight through.
 - ``blended``: a complementary filter. Between samples the flux is propagated with the coil
   voltage equation ``N dphi/dt = v - R i`` (Baloh et al. eq. (3)) using the voltage applied over
   the last sample, then pulled towards the algebraic value with crossover ``crossover``
@@ -14,7 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .changes import Staged
+from .jit import njit
 from .params import Params, param
+from .plants.kernels import coil_flux, coil_force
 from .signals import FluxEstimate
 
 
@@ -28,7 +31,49 @@ class EstimatorParams(Params):
                              'blended: crossover between Faraday integration and the map')
 
 
-class FluxEstimator:
+@njit
+def estimate(pa, blended, blend, dt, state, gaps, currents, v_applied, has_v, flux, force):
+    """
+    Estimate the fluxes [Wb] and forces [N] of one sensor sample into ``flux``, ``force``.
+
+    Parameters
+    ----------
+    pa : PlantArrays
+        The estimator's model of the rig.
+    blended : bool
+        Complementary filter (else the algebraic map).
+    blend : float
+        Filter gain ``1 - exp(-w Te)``.
+    dt : float
+        Sample period Te [s].
+    state : ndarray, shape (2 nc + 1,)
+        Last estimate (nc), last current (nc), and 1.0 once they are valid; updated.
+    gaps, currents : ndarray, shape (nc,)
+        Measured gaps [m] and currents [A] of sample k.
+    v_applied : ndarray, shape (nc,)
+        Mean coil voltage applied from sample k-1 to k [V].
+    has_v : bool
+        Whether ``v_applied`` is known (not before the first answer).
+
+    """
+    nc = gaps.size
+    propagate = blended and has_v and state[2 * nc] > 0.0
+    for c in range(nc):
+        phi_alg = coil_flux(pa, c, gaps[c], currents[c])
+        if propagate:
+            i_mid = 0.5 * (state[nc + c] + currents[c])
+            predicted = state[c] + dt * (v_applied[c] - pa.R[c] * i_mid) / pa.N[c]  # (3)
+            phi = predicted + blend * (phi_alg - predicted)
+        else:
+            phi = phi_alg
+        flux[c] = phi
+        force[c] = coil_force(pa, c, gaps[c], phi)
+        state[c] = phi
+        state[nc + c] = currents[c]
+    state[2 * nc] = 1.0
+
+
+class FluxEstimator(Staged):
     """
     Estimate every coil flux of a rig, sample by sample.
 
@@ -44,24 +89,31 @@ class FluxEstimator:
     """
 
     def __init__(self, plant, params, dt):
+        super().__init__()
         self.plant = plant
         self.dt = float(dt)
+        self.state = np.zeros(2 * plant.ncoil + 1)
         self.configure(params)
-        self.reset()
 
     def configure(self, params):
         """Apply new settings (the state is kept, so a switch is bumpless)."""
         self.params = params
+        self.blended = params.method == 'blended'
         self.blend = 1.0 - np.exp(-params.crossover * self.dt)
 
     def reset(self):
         """Forget the filter state; the next sample starts from the algebraic value."""
-        self.phi = None
-        self.last_current = None
+        self.state[:] = 0.0
+
+    def _prepare(self, changes):
+        return self.params.replace(**changes)
+
+    def _apply(self, params):
+        self.configure(params)
 
     def update(self, meas, v_applied):
         """
-        Estimate the fluxes of one sensor sample.
+        Estimate the fluxes of one sensor sample (``estimate`` kernel).
 
         Parameters
         ----------
@@ -75,17 +127,15 @@ class FluxEstimator:
         FluxEstimate
 
         """
-        plant = self.plant
-        phi_alg = plant.flux_from_current(meas.gaps, meas.currents)
-        if self.params.method == 'algebraic' or self.phi is None or v_applied is None:
-            phi = phi_alg
-        else:
-            i_mid = 0.5 * (self.last_current + meas.currents)
-            predicted = self.phi + self.dt * (v_applied - plant.R * i_mid) / plant.N
-            phi = predicted + self.blend * (phi_alg - predicted)
-        self.phi = phi
-        self.last_current = meas.currents
-        return FluxEstimate(meas.stamp_ns, phi, plant.force(meas.gaps, phi))
+        self.apply_pending()
+        nc = self.plant.ncoil
+        flux, force = np.empty(nc), np.empty(nc)
+        has_v = v_applied is not None
+        estimate(self.plant.arrays, self.blended, self.blend, self.dt, self.state,
+                 np.asarray(meas.gaps, dtype=float), np.asarray(meas.currents, dtype=float),
+                 np.asarray(v_applied, dtype=float) if has_v else np.zeros(nc), has_v, flux,
+                 force)
+        return FluxEstimate(meas.stamp_ns, flux, force)
 
 
 ESTIMATORS = {'algebraic': 'Baloh et al. eq. (24): flux from current and gap',

@@ -1,13 +1,56 @@
 """
 The one place the core's compiled kernels are configured.
 
-Every per-sample kernel is ``numba.njit`` with an on-disk cache (numba writes it next to the
-package, or under ``NUMBA_CACHE_DIR`` when that is set, e.g. for a read-only install space) and
-numpy's error model, so a division by zero gives inf/nan, as numpy does, instead of raising:
-the controller's sanity check then hands over to the fallback law. ``NUMBA_DISABLE_JIT=1``
-runs the same functions interpreted (the tests compare both).
+Every per-sample kernel is ``numba.njit`` with an on-disk cache and numpy's error model, so a
+division by zero gives inf/nan, as numpy does, instead of raising: the controller's sanity check
+then hands over to the fallback law. ``NUMBA_DISABLE_JIT=1`` runs the same functions
+interpreted (the tests compare both).
+
+numba checks a cached kernel against its own source file only, not against the kernels it
+calls in other files, so an edited plant map would leave a stale compiled loop behind. The
+cache therefore lives in a folder named after a hash of every core source file: under
+``NUMBA_CACHE_DIR`` when that is set (e.g. for a read-only install space), else next to the
+package (``amb_ros/core/__pycache__``), else in ``~/.cache/amb_ros``.
 """
+
+import hashlib
+import os
+import shutil
+from pathlib import Path
 
 import numba
 
-njit = numba.njit(cache=True, error_model='numpy', nogil=True)
+CORE = Path(__file__).resolve().parent
+
+
+def _source_hash():
+    digest = hashlib.sha1()
+    for path in sorted(CORE.rglob('*.py')):
+        digest.update(path.relative_to(CORE).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _cache_dir():
+    name = f'numba-{_source_hash()}'
+    user = os.environ.get('NUMBA_CACHE_DIR')
+    candidates = ([Path(user) / 'amb_ros'] if user else
+                  [CORE / '__pycache__', Path.home() / '.cache' / 'amb_ros'])
+    for base in candidates:
+        try:
+            base.mkdir(parents=True, exist_ok=True)
+            if os.access(base, os.W_OK):
+                for old in base.glob('numba-*'):  # caches of earlier sources
+                    if old.name != name:
+                        shutil.rmtree(old, ignore_errors=True)
+                return str(base / name)
+        except OSError:
+            continue
+    return None
+
+
+_dir = _cache_dir()
+if _dir is not None:
+    numba.config.CACHE_DIR = _dir
+
+njit = numba.njit(cache=_dir is not None, error_model='numpy', nogil=True)

@@ -3,18 +3,108 @@ The plant side of the loop, shared by the plant node and the in-process simulato
 
 One sample: ``sample()`` reads the sensors and the truth at step k; ``advance(command,
 wrench)`` integrates to k+1 with the command held (after the amplifier: limit, chopper or
-ideal force; optionally one sample late) and the disturbance held.
+ideal force; optionally one sample late) and the disturbance held. Both are thin wrappers of
+the compiled ``plant_outputs`` and ``advance`` kernels, which ``amb sim``'s compiled loop calls
+too. Parameter changes (realism options, the rotor speed) are prepared, then applied at the top
+of the next sample; the plant object itself stays immutable (a new option set builds new
+arrays), and the rotor speed is passed to the kernels as the operating point.
 """
 
 import numpy as np
 
-from .amplifier import chopper_segments, clip_voltage
-from .integrator import ZohStepper, single_segment
-from .plants.base import MU0
+from .changes import Staged
+from .integrator import chopper_segments, zoh_step
+from .jit import njit
+from .params import ParameterError
+from .plants.base import MU0, PlantParams
+from .plants.kernels import coil_force, gap, generalized_force
 from .sensors import SensorModel
 
+AMPLIFIERS = ('linear', 'chopper', 'ideal_force')  # codes 0, 1, 2 of the kernels
 
-class PlantRunner:
+
+@njit
+def plant_outputs(pa, x, force, q_force):
+    """Truth of state ``x``: coil forces [N] (nc,) and net magnetic generalized force (nd,)."""
+    nd = q_force.size
+    for c in range(force.size):
+        force[c] = coil_force(pa, c, max(gap(pa, c, x), pa.gap_stop[c]), x[2 * nd + c])
+    generalized_force(pa, force, q_force)
+
+
+@njit
+def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, steps, volts,
+            fractions):
+    """
+    Integrate ``x`` in place over one sample behind the amplifier.
+
+    Parameters
+    ----------
+    pa : PlantArrays
+    speed : float
+        Rotor speed [rad/s].
+    amplifier : int
+        0 linear (clipped to ``+/- v_max`` when > 0), 1 chopper fed by ``v_max`` (Mouille &
+        Lottin Fig. 4), 2 ideal force (the command is the coil force [N], held exactly).
+    v_max : float
+        Amplifier limit / chopper supply [V].
+    delay : bool
+        Computation delay: apply the command of the previous sample (``pending``, swapped).
+    x : ndarray, shape (nx,)
+    command : ndarray, shape (nc,)
+        Commanded voltages [V] (forces [N] for the ideal actuator).
+    pending : ndarray, shape (nc,)
+        The delayed command (updated when ``delay``).
+    d : ndarray, shape (nd,)
+        Generalized disturbance [N or N m].
+    dt : float
+        Sample period [s].
+    steps : int
+        RK4 sub-steps per sample.
+    volts, fractions : ndarray, shape (nc + 1, nc), (nc + 1,)
+        Segment buffers.
+
+    Returns
+    -------
+    touched : bool
+        The rotor touched the backup bearing.
+    saturated : bool
+        The amplifier limited the command.
+
+    """
+    nc = command.size
+    nd = d.size
+    applied = command.copy()
+    if delay:
+        for c in range(nc):
+            applied[c], pending[c] = pending[c], command[c]
+    saturated = False
+    frozen = amplifier == 2
+    if frozen:
+        for c in range(nc):
+            x[2 * nd + c] = np.sqrt(max(applied[c], 0.0) * MU0 * pa.area[c])
+        volts[0, :] = 0.0
+        fractions[0] = 1.0
+        fractions[1:] = 0.0
+    elif amplifier == 1:
+        duty = chopper_segments(applied, v_max, volts, fractions)
+        for c in range(nc):
+            if duty[c] >= 1.0 and applied[c] > v_max:
+                saturated = True
+    else:
+        for c in range(nc):
+            v = applied[c]
+            if v_max > 0.0 and abs(v) > v_max:
+                v = v_max if v > 0.0 else -v_max
+                saturated = True
+            volts[0, c] = v
+        fractions[0] = 1.0
+        fractions[1:] = 0.0
+    touched = zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps)
+    return touched, saturated
+
+
+class PlantRunner(Staged):
     """
     Integrate one rig sample by sample.
 
@@ -28,29 +118,61 @@ class PlantRunner:
     """
 
     def __init__(self, plant, rate_hz):
-        self.plant = plant
-        self.options = plant.options
+        super().__init__()
         self.period_ns = int(round(1e9 / rate_hz))
         self.dt = self.period_ns * 1e-9
-        self.stepper = ZohStepper(plant, self.dt, self.options.substeps)
-        self.sensors = SensorModel(plant, self.options)
+        self.speed = float(plant.rotor_speed)  # operating point [rad/s]
         self.x = plant.initial_state()
         self.k = 0
-        self.pending = np.zeros(plant.ncoil)
+        self.pending_command = np.zeros(plant.ncoil)
         self.touchdown = False
         self.saturated = False
-        if self.options.amplifier == 'chopper' and self.options.v_max <= 0.0:
-            raise ValueError('the chopper amplifier needs the supply voltage v_max > 0')
         self.injection = np.zeros(plant.ndof)
+        self.sensors = SensorModel(plant, plant.options)
+        self._use(plant)
+        nc = plant.ncoil
+        self.volts, self.fractions = np.zeros((nc + 1, nc)), np.zeros(nc + 1)
 
-    def set_options(self, options):
-        """Apply new realism options (validated ``PlantParams``) from the next sample on."""
-        self.options = options
-        self.plant.options = options
-        self.plant.b_sat = float(options.b_sat)
-        self.sensors.options = options
-        self.stepper.refresh()
+    def _use(self, plant):
+        o = plant.options
+        if o.amplifier == 'chopper' and o.v_max <= 0.0:
+            raise ParameterError('the chopper amplifier needs the supply voltage v_max > 0')
+        self.plant = plant
+        self.options = o
+        self.steps = max(int(o.substeps), int(np.ceil(self.dt * plant.electrical_rate() / 2.0)))
+        self.amplifier = AMPLIFIERS.index(o.amplifier)
+        self.sensors.configure(o)
 
+    # -- runtime changes -------------------------------------------------------------------
+    def _prepare(self, changes):
+        """Validate realism options and ``rig.rotor_speed`` (other rig constants are fixed)."""
+        speed = changes.pop('rig.rotor_speed', None)
+        rig = [k for k in changes if k.startswith('rig.')]
+        if rig:
+            raise ParameterError(f'rig constants are read-only (only rig.rotor_speed): '
+                                 f'{", ".join(rig)}')
+        unknown = [k for k in changes if k not in PlantParams.__dataclass_fields__]
+        if unknown:
+            raise ParameterError(f'unknown plant parameter(s) {", ".join(unknown)}')
+        plant = None
+        if changes:
+            options = self.options.replace(**changes)
+            plant = type(self.plant)(self.plant.rig, options)
+            if options.amplifier == 'chopper' and options.v_max <= 0.0:
+                raise ParameterError('the chopper amplifier needs the supply voltage v_max > 0')
+        if speed is not None:
+            self.plant.Rig.from_dict({**self.plant.rig.as_dict(), 'rotor_speed': speed})
+            speed = float(speed)
+        return plant, speed
+
+    def _apply(self, prepared):
+        plant, speed = prepared
+        if plant is not None:
+            self._use(plant)
+        if speed is not None:
+            self.speed = speed
+
+    # -- one sample ------------------------------------------------------------------------
     @property
     def stamp_ns(self):
         """Stamp of the present sample k [ns]."""
@@ -58,7 +180,7 @@ class PlantRunner:
 
     def sample(self):
         """
-        Sensor sample and truth at step k.
+        Sensor sample and truth at step k (pending changes are applied first).
 
         Returns
         -------
@@ -68,12 +190,14 @@ class PlantRunner:
             ``force`` per coil.
 
         """
+        self.apply_pending()
         plant = self.plant
         meas = self.sensors.measure(self.stamp_ns, self.x, self.injection)
-        q, qd, phi = plant.split(self.x)
-        force = plant.force(plant.gaps(q), phi)
-        truth = {'q': q.copy(), 'qd': qd.copy(), 'Q': plant.generalized_force(force),
-                 'flux': phi.copy(), 'force': force}
+        n = plant.ndof
+        force, q_force = np.empty(plant.ncoil), np.empty(n)
+        plant_outputs(plant.arrays, self.x, force, q_force)
+        truth = {'q': self.x[:n].copy(), 'qd': self.x[n:2 * n].copy(), 'Q': q_force,
+                 'flux': self.x[2 * n:].copy(), 'force': force}
         return meas, truth
 
     def advance(self, command, wrench=None):
@@ -90,24 +214,13 @@ class PlantRunner:
 
         """
         plant = self.plant
-        o = self.options
-        if command is None:
-            command = np.zeros(plant.ncoil)
-        command = np.asarray(command, dtype=float)
-        if o.computation_delay:
-            command, self.pending = self.pending, command
+        command = (np.zeros(plant.ncoil) if command is None
+                   else np.asarray(command, dtype=float))
         d = (plant.wrench_to_generalized(*wrench) if wrench is not None
              else np.zeros(plant.ndof))
-        if o.amplifier == 'ideal_force':
-            n = 2 * plant.ndof
-            self.x[n:] = np.sqrt(np.maximum(command, 0.0) * MU0 * plant.area)
-            plant.frozen_flux = True
-            segments, self.saturated = single_segment(np.zeros(plant.ncoil)), False
-        elif o.amplifier == 'chopper':
-            segments, duty = chopper_segments(command, o.v_max)
-            self.saturated = bool(np.any((duty >= 1.0) & (command > o.v_max)))
-        else:
-            v, self.saturated = clip_voltage(command, o.v_max)
-            segments = single_segment(v)
-        self.x, self.touchdown = self.stepper.step(self.k * self.dt, self.x, segments, d)
+        o = self.options
+        self.touchdown, self.saturated = advance(
+            plant.arrays, self.speed, self.amplifier, float(o.v_max),
+            bool(o.computation_delay), self.x, command, self.pending_command,
+            np.asarray(d, dtype=float), self.dt, self.steps, self.volts, self.fractions)
         self.k += 1

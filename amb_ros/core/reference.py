@@ -65,11 +65,25 @@ class ReferenceGenerator:
         self.rate = params.decay_rate
         self.params = params
 
+    def table(self, times):
+        """
+        The reference at sample times ``times`` [s], shape (n, 4, ndof).
+
+        Rows per sample: position [m or rad], velocity, acceleration, jerk.
+        """
+        times = np.asarray(times, dtype=float)
+        out = np.zeros((times.size, 4, self.ndof))
+        out[:, 0] = self.setpoint + np.where(times[:, None] >= self.step_time, self.step, 0.0)
+        if np.any(self.decay):
+            r = self.rate
+            e = self.decay * np.exp(-r * times[:, None])
+            out[:, 0] += e
+            out[:, 1] = -r * e
+            out[:, 2] = r * r * e
+            out[:, 3] = -r ** 3 * e
+        return out
+
     def __call__(self, t):
         """Return the ``Reference`` at time ``t`` [s]."""
-        pos = self.setpoint + (self.step if t >= self.step_time else 0.0)
-        if not np.any(self.decay):
-            return Reference.hold(pos)
-        e = self.decay * np.exp(-self.rate * t)
-        r = self.rate
-        return Reference(pos + e, -r * e, r * r * e, -r ** 3 * e)
+        row = self.table([t])[0]
+        return Reference(row[0], row[1], row[2], row[3])

@@ -2,7 +2,50 @@
 
 import numpy as np
 
+from .jit import njit
+from .plants.kernels import coil_current, gap, gap_rate
 from .signals import Measurement
+
+
+@njit
+def measure(pa, x, injection, noise, errors, gaps, rates, currents):
+    """
+    Sample the sensors of state ``x`` into ``gaps`` [m], ``rates`` [m/s], ``currents`` [A].
+
+    Parameters
+    ----------
+    pa : PlantArrays
+    x : ndarray, shape (nx,)
+        True state.
+    injection : ndarray, shape (nd,)
+        Additive excitation on the measured DOF positions [m or rad] (``sensor_injection``);
+        it reaches the gaps through ``J``.
+    noise : ndarray, shape (3 nc,)
+        Unit normal draws for the gap, rate and current noise (ignored without noise).
+    errors : ndarray, shape (5,)
+        rms noise of gap [m], rate [m/s], current [A]; gap and current resolution [m], [A]
+        (0 = none).
+
+    """
+    nd = injection.size
+    noisy = errors[0] > 0.0 or errors[1] > 0.0 or errors[2] > 0.0
+    nc = gaps.size
+    for c in range(nc):
+        g_true = gap(pa, c, x)
+        g = g_true
+        for j in range(nd):
+            g += pa.J[c, j] * injection[j]
+        r = gap_rate(pa, c, x[nd:2 * nd])
+        i = coil_current(pa, c, g_true, x[2 * nd + c])
+        if noisy:
+            g += errors[0] * noise[c]
+            r += errors[1] * noise[nc + c]
+            i += errors[2] * noise[2 * nc + c]
+        if errors[3] > 0.0:
+            g = np.round(g / errors[3]) * errors[3]
+        if errors[4] > 0.0:
+            i = np.round(i / errors[4]) * errors[4]
+        gaps[c], rates[c], currents[c] = g, r, i
 
 
 class SensorModel:
@@ -20,23 +63,31 @@ class SensorModel:
 
     def __init__(self, plant, options):
         self.plant = plant
-        self.options = options
         self.rng = np.random.default_rng(options.seed)
+        self.configure(options)
 
-    def true_outputs(self, x):
-        """
-        Return ``(gaps, gap_rates, currents, forces)`` of state ``x`` without sensor errors.
+    def configure(self, options):
+        """Take new noise and resolution settings (the noise stream goes on)."""
+        self.options = options
+        o = options
+        self.errors = np.array([o.noise_position, o.noise_velocity, o.noise_current,
+                                o.quant_position, o.quant_current])
+        self.noisy = bool(np.any(self.errors[:3] > 0.0))
 
-        Every array has shape (ncoil,), in [m], [m/s], [A], [N].
+    def draws(self, count):
         """
-        plant = self.plant
-        q, qd, phi = plant.split(x)
-        g = plant.gaps(q)
-        return g, plant.gap_rates(qd), plant.current(g, phi), plant.force(g, phi)
+        Unit normal draws of ``count`` samples, shape (count, 3 nc) (zeros without noise).
+
+        The stream is the same whether drawn sample by sample or for a stretch at once.
+        """
+        nc = self.plant.ncoil
+        if not self.noisy:
+            return np.zeros((count, 3 * nc))
+        return self.rng.standard_normal((count, 3 * nc))
 
     def measure(self, stamp_ns, x, injection=None):
         """
-        Sample the sensors.
+        Sample the sensors (``measure`` kernel).
 
         Parameters
         ----------
@@ -45,22 +96,13 @@ class SensorModel:
         x : ndarray, shape (nx,)
             True state.
         injection : ndarray, shape (ndof,), optional
-            Additive excitation on the measured DOF positions [m or rad]
-            (``sensor_injection``); it reaches the gaps through ``J``.
+            Additive excitation on the measured DOF positions [m or rad].
 
         """
-        o = self.options
-        g, rate, i, _ = self.true_outputs(x)
-        if injection is not None:
-            g = g + self.plant.J @ injection
-        if o.noise_position > 0.0 or o.noise_velocity > 0.0 or o.noise_current > 0.0:
-            n = g.size
-            noise = self.rng.standard_normal(3 * n)
-            g = g + o.noise_position * noise[:n]
-            rate = rate + o.noise_velocity * noise[n:2 * n]
-            i = i + o.noise_current * noise[2 * n:]
-        if o.quant_position > 0.0:
-            g = np.round(g / o.quant_position) * o.quant_position
-        if o.quant_current > 0.0:
-            i = np.round(i / o.quant_current) * o.quant_current
-        return Measurement(stamp_ns, g, rate, i)
+        plant = self.plant
+        nc = plant.ncoil
+        inj = np.zeros(plant.ndof) if injection is None else np.asarray(injection, dtype=float)
+        g, r, i = np.empty(nc), np.empty(nc), np.empty(nc)
+        measure(plant.arrays, np.asarray(x, dtype=float), inj, self.draws(1)[0], self.errors,
+                g, r, i)
+        return Measurement(stamp_ns, g, r, i)
