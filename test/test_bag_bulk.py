@@ -163,6 +163,8 @@ def test_missing_array_leaves_its_field_empty(run):
     assert table[T.SENSOR_INJECTION] == (None, None, None)
     assert np.array_equal(table[T.SHADOW_PREFIX + 'pid'][2], run.shadow['pid'])
     assert [t for t, _, _ in joint_topics(run)][:2] == [T.SENSORS, T.FLUX]
+    no_dofs = SimpleNamespace(**dict(vars(run), dofs=None))
+    assert T.TRUTH_ROTOR not in [t for t, _, _ in joint_topics(no_dofs)]
 
 
 def test_bulk_bag_reads_like_the_per_message_bag(bags, run):

@@ -101,7 +101,8 @@ def diagnostics_message(store, stamp_ns, statuses):
 # the attribute of the Run that names the joints ('coils' or 'dofs'); each field is a key of
 # ``run.arrays`` (or of ``run.shadow``) holding an (n, len(names)) array, or None. A key that
 # the run does not have leaves its field empty, so the table may name arrays that only some
-# runs have. ``joint_topics`` appends one topic per shadow law of the controller.
+# runs have; a topic whose names attribute the run lacks is left out. ``joint_topics``
+# appends one topic per shadow law of the controller.
 JOINT_TOPICS = (
     (T.SENSORS, 'coils', ('gaps', 'gap_rates', 'currents')),
     (T.FLUX, 'coils', ('flux_est', None, 'force_est')),
@@ -128,11 +129,13 @@ def joint_topics(run):
         ``(topic, names, (position, velocity, effort))`` per topic: ``JOINT_TOPICS``, then one
         ``controller/shadow/<law>`` per shadow law (effort = the law's output). Each field is
         an ndarray of shape (n, width) or None (empty field, also for a key the run lacks).
+        Topics whose names attribute the run lacks (or is None) are left out.
 
     """
     arrays = dict(run.arrays, **run.shadow)
     n = len(run.arrays['stamp_ns'])
-    table = [(topic, getattr(run, names), keys) for topic, names, keys in JOINT_TOPICS]
+    table = [(topic, getattr(run, names), keys) for topic, names, keys in JOINT_TOPICS
+             if getattr(run, names, None) is not None]  # a run without such joints: no topic
     table += [(T.SHADOW_PREFIX + name, run.coils, (None, None, name)) for name in run.shadow]
 
     def field(key):
