@@ -167,8 +167,7 @@ def test_mouille_poles_stay_where_placed_as_the_speed_varies(speed):
     law = make_law('digital_inversion', plant, None, DT)
     wanted_t = np.exp(np.array(law.gains.translation_poles) * DT)
     wanted_r = np.exp(np.array(law.gains.rotation_poles) * DT)
-    plant.rotor_speed = speed
-    law.update_speed(speed)
+    law.operating_point(speed)
     poles_t, poles_r = law.closed_loop_poles()
     assert np.allclose(np.sort(poles_t.real), np.sort(wanted_t), atol=1e-9)
     assert np.allclose(np.sort_complex(poles_r), np.sort_complex(wanted_r), atol=1e-8)

@@ -22,6 +22,13 @@ mean force at ``gamma = 1``, ``gamma = 0`` if at most the one at ``gamma = 0``. 
 of a pair free-wheels with the time constant L/R and still pulls; its mean force over the
 sample (the same cubic at ``gamma = 0``) is added to the working magnet's target, so the pair
 delivers the required net force (the paper neglects this residual).
+
+Compiled core: the design (discretization, pole placement) runs in Python at configure time;
+each sample runs ``digital_inversion_compute``, which reads every gain from the packed
+constants (layout in ``DigitalInversion.pack``). The rotor speed is an operating point:
+``operating_point(speed)`` re-designs the rotation gains (when the speed moved by more than
+``speed_tolerance``) and writes them into ``params`` in place (the controller's slots keep
+views of it); the design starts from the rig's nominal speed.
 """
 
 from dataclasses import dataclass
@@ -29,8 +36,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from .base import Law, LawError
+from .base import Law, LawError, pack, reference_array
+from ..jit import njit
 from ..params import Params, param
+from ..plants.kernels import coil_inductance, dof_rates, dofs_from_gaps
 
 
 @dataclass(frozen=True)
@@ -90,6 +99,68 @@ def rotation_model(omega):
     return a, b
 
 
+@njit
+def chopper_cubic(i0, gap, inductance, resistance, supply, dt, d_const):
+    """
+    Cubic of the mean force over one chopper cycle of one coil (see ``mean_force_cubic``).
+
+    Returns
+    -------
+    tuple of float
+        ``(c0, c1, c2, c3)`` [N], lowest power of the duty ratio first.
+
+    """
+    a = i0
+    s = (supply - resistance * i0) * dt / inductance  # rise of the on-arc (9)
+    k = resistance * dt / inductance                  # relative fall of the off-arc (9)
+    # (1 - gamma) (a + s gamma)^2 = p0 + p1 g + p2 g^2 + p3 g^3
+    p0, p1, p2, p3 = a * a, 2.0 * a * s - a * a, s * s - 2.0 * a * s, -s * s
+    # S = s0 + s1 g + s2 g^2
+    s0, s1, s2 = 3.0 - 3.0 * k + k * k, 3.0 * k - 2.0 * k * k, k * k
+    scale = d_const / (3.0 * gap ** 2)  # F = D / (g^2 Te) int i^2 dt, eq. (8)
+    return (scale * (p0 * s0),
+            scale * (p0 * s1 + p1 * s0 + 3.0 * a * a),
+            scale * (p0 * s2 + p1 * s1 + p2 * s0 + 3.0 * a * s),
+            scale * (p1 * s2 + p2 * s1 + p3 * s0 + s * s))
+
+
+@njit
+def duty_ratio(c0, c1, c2, c3, target, iterations):
+    """
+    Duty ratio of one coil: the root in [0, 1] of ``cubic(gamma) = target`` (see ``solve_duty``).
+
+    Safeguarded Newton: a Newton step outside the bracket [lo, hi] kept around the root is
+    replaced by bisection; then the saturation rules of the simulation section. The bracket is
+    closed: at convergence the step lands on the bound the last iterate set, and bisecting
+    there would throw the converged root away.
+    """
+    f_min, f_max = c0, c0 + c1 + c2 + c3
+    lo, hi = 0.0, 1.0
+    gamma = (target - f_min) / max(f_max - f_min, 1e-300)
+    if gamma < 0.0:
+        gamma = 0.0
+    elif gamma > 1.0:
+        gamma = 1.0
+    for _ in range(iterations):
+        value = c0 + gamma * (c1 + gamma * (c2 + gamma * c3)) - target
+        if value < 0.0:
+            lo = gamma
+        if value >= 0.0:
+            hi = gamma
+        slope = c1 + gamma * (2.0 * c2 + 3.0 * gamma * c3)
+        if slope > 0.0:
+            newton = gamma - value / slope
+            if lo <= newton <= hi:
+                gamma = newton
+                continue
+        gamma = 0.5 * (lo + hi)
+    if target >= f_max:
+        gamma = 1.0
+    if target <= f_min:
+        gamma = 0.0
+    return gamma
+
+
 def mean_force_cubic(i0, gap, inductance, resistance, supply, dt, d_const):
     """
     Cubic ``c0 + c1 g + c2 g^2 + c3 g^3`` of the mean force over one chopper cycle.
@@ -116,18 +187,14 @@ def mean_force_cubic(i0, gap, inductance, resistance, supply, dt, d_const):
         Coefficients [N], lowest power of gamma first.
 
     """
-    a = i0
-    s = (supply - resistance * i0) * dt / inductance
-    k = resistance * dt / inductance
-    # (1 - gamma) (a + s gamma)^2 = p0 + p1 g + p2 g^2 + p3 g^3
-    p0, p1, p2, p3 = a * a, 2.0 * a * s - a * a, s * s - 2.0 * a * s, -s * s
-    # S = s0 + s1 g + s2 g^2
-    s0, s1, s2 = 3.0 - 3.0 * k + k * k, 3.0 * k - 2.0 * k * k, k * k
-    coeffs = np.stack((p0 * s0,
-                       p0 * s1 + p1 * s0 + 3.0 * a * a,
-                       p0 * s2 + p1 * s1 + p2 * s0 + 3.0 * a * s,
-                       p1 * s2 + p2 * s1 + p3 * s0 + s * s), axis=1)
-    return (d_const / (3.0 * gap ** 2))[:, None] * coeffs
+    i0, gap, inductance, resistance, d_const = (
+        np.ravel(a) for a in np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (
+            i0, gap, inductance, resistance, d_const))))
+    coeffs = np.empty((i0.size, 4))
+    for c in range(i0.size):
+        coeffs[c] = chopper_cubic(i0[c], gap[c], inductance[c], resistance[c], float(supply),
+                                  float(dt), d_const[c])
+    return coeffs
 
 
 def solve_duty(coeffs, target, iterations=8):
@@ -148,27 +215,21 @@ def solve_duty(coeffs, target, iterations=8):
     ndarray, shape (k,)
 
     """
-    c0, c1, c2, c3 = coeffs.T
-    f_min, f_max = c0, c0 + c1 + c2 + c3
-    lo, hi = np.zeros_like(target), np.ones_like(target)
-    gamma = np.clip((target - f_min) / np.maximum(f_max - f_min, 1e-300), 0.0, 1.0)
-    for _ in range(iterations):
-        value = c0 + gamma * (c1 + gamma * (c2 + gamma * c3)) - target
-        lo = np.where(value < 0.0, gamma, lo)
-        hi = np.where(value >= 0.0, gamma, hi)
-        slope = c1 + gamma * (2.0 * c2 + 3.0 * gamma * c3)
-        step = np.where(slope > 0.0, value / np.where(slope > 0.0, slope, 1.0), np.inf)
-        newton = gamma - step
-        inside = (newton > lo) & (newton < hi)
-        gamma = np.where(inside, newton, 0.5 * (lo + hi))
-    gamma = np.where(target >= f_max, 1.0, gamma)
-    return np.where(target <= f_min, 0.0, gamma)
+    coeffs = np.asarray(coeffs, dtype=float)
+    target = np.asarray(target, dtype=float)
+    gamma = np.empty(target.shape)
+    for c in range(target.size):
+        c0, c1, c2, c3 = coeffs[c]
+        gamma[c] = duty_ratio(c0, c1, c2, c3, target[c], int(iterations))
+    return gamma
 
 
 class DigitalInversion(Law):
     """Mouille & Lottin decoupled digital state feedback with chopper inversion."""
 
     NAME = 'digital_inversion'
+    KIND = 3
+    STATE = ('U1', 'duty_max')
     PLANTS = ('shaft',)
     Gains = DigitalInversionGains
     DESCRIPTION = 'Mouille & Lottin decoupled digital control with actuator inversion'
@@ -188,7 +249,9 @@ class DigitalInversion(Law):
         rig = self.plant.rig
         self.unmix = np.linalg.inv(np.array([[1.0, 1.0], [rig.l1, -rig.l2]]))
         self.speed = None
-        self.update_speed(self.plant.rotor_speed)
+        self._design_rotation(float(self.plant.rotor_speed))  # the rig's nominal speed
+        self.STATE_SIZE = 0
+        self.params = self.pack()
 
     def _place(self, f, g, poles):
         from scipy.signal import place_poles  # heavy import (1 s): only where it is used
@@ -197,15 +260,34 @@ class DigitalInversion(Law):
         except ValueError as err:
             raise LawError(f'{self.NAME}: pole placement failed: {err}') from None
 
-    def update_speed(self, speed):
+    def _design_rotation(self, speed):
         """Redesign the rotation gains for rotor speed ``speed`` [rad/s] when it changed."""
         if self.speed is not None and abs(speed - self.speed) <= self.gains.speed_tolerance:
-            return
+            return False
         rig = self.plant.rig
         self.omega = speed * rig.jx / rig.jy
         self.f_rot, self.g_rot = zoh_discretize(*rotation_model(self.omega), self.dt)
         self.k_rotation = self._place(self.f_rot, self.g_rot, self.gains.rotation_poles)
         self.speed = speed
+        return True
+
+    def operating_point(self, speed):
+        """
+        Follow the rotor speed ``speed`` [rad/s]: new rotation gains, so the poles stay put.
+
+        The gains are re-designed only when the speed moved by more than ``speed_tolerance``
+        since the last design; the packed constants are then updated in place.
+        """
+        if self._design_rotation(float(speed)):
+            self.params[:] = self.pack()
+
+    def pack(self):
+        """Constants of the kernels, in the order ``_views`` reads them."""
+        g = self.gains
+        rig = self.plant.rig
+        return pack(float(g.actuator == 'ideal'), g.supply_voltage, self.plant.D, rig.mass,
+                    rig.jy, rig.gravity, self.k_translation, self.unmix, self.k_rotation,
+                    self.PAIRS)
 
     def closed_loop_poles(self):
         """Discrete closed-loop poles of the translation and rotation subsystems."""
@@ -216,38 +298,98 @@ class DigitalInversion(Law):
 
     def coil_forces(self, q, qd, ref):
         """Return the mean force required of every coil [N], shape (8,), and the pair forces U."""
-        rig = self.plant.rig
-        self.update_speed(self.plant.rotor_speed)
-        e = q - ref.position
-        ed = qd - ref.velocity
-        k_t = self.k_translation
-        a_y = ref.acceleration[0] - float(k_t @ [e[0], ed[0]])
-        a_z = ref.acceleration[1] - float(k_t @ [e[1], ed[1]])
-        a_rot = ref.acceleration[2:] - self.k_rotation @ np.array([e[2], ed[2], e[3], ed[3]])
-        unmix = self.unmix
-        # m z0'' = -(U1 + U2) - m g,  jy theta'' = l1 U1 - l2 U2 (+ gyroscopic, in the model)
-        u12 = unmix @ np.array([-rig.mass * (a_z + rig.gravity), rig.jy * a_rot[0]])
-        # m y0'' = U3 + U4,  jy psi'' = l1 U3 - l2 U4
-        u34 = unmix @ np.array([rig.mass * a_y, rig.jy * a_rot[1]])
-        pair_force = np.concatenate((u12, u34))
-        forces = np.zeros(8)
-        for u, (pos, neg) in zip(pair_force, self.PAIRS):
-            forces[pos if u >= 0.0 else neg] = abs(u)
+        forces = np.empty(8)
+        pair_force = np.array(_pair_forces(self.params, _f64(q), _f64(qd),
+                                           reference_array(ref), forces))
         return forces, pair_force
 
-    def compute(self, t, meas, flux, ref):
-        q, qd = self.dofs(meas)
-        forces, pair_force = self.coil_forces(q, qd, ref)
-        if self.OUTPUT == 'force':
-            return forces, {'U1': pair_force[0]}
-        plant = self.plant
-        coeffs = mean_force_cubic(meas.currents, meas.gaps, plant.inductance(meas.gaps),
-                                  plant.R, self.gains.supply_voltage, self.dt, plant.D)
-        residual = coeffs[:, 0]  # mean force of each coil free-wheeling (gamma = 0)
-        target = forces.copy()
-        for pos, neg in self.PAIRS:
-            idle, busy = (neg, pos) if forces[pos] > 0.0 else (pos, neg)
-            target[busy] = forces[busy] + residual[idle]
-        duty = solve_duty(coeffs, target)
-        return duty * self.gains.supply_voltage, {'U1': pair_force[0],
-                                                  'duty_max': float(duty.max())}
+
+def _f64(a):
+    return np.ascontiguousarray(a, dtype=float)
+
+
+@njit
+def _views(p):
+    """Slice the packed constants into views (see ``DigitalInversion.pack``)."""
+    k_t = p[6:8]
+    unmix = p[8:12].reshape((2, 2))
+    k_rot = p[12:20].reshape((2, 4))
+    pairs = p[20:28]
+    return k_t, unmix, k_rot, pairs
+
+
+@njit
+def _pair_forces(p, q, qd, ref, forces):
+    """
+    Decoupled discrete state feedback (6)-(7): coil forces into ``forces`` (8,), pair forces.
+
+    Each pair's force goes to its magnet on the side of the sign (the other gets 0).
+    """
+    k_t, unmix, k_rot, pairs = _views(p)
+    mass, jy, grav = p[3], p[4], p[5]
+    e0, e1, e2, e3 = q[0] - ref[0, 0], q[1] - ref[0, 1], q[2] - ref[0, 2], q[3] - ref[0, 3]
+    d0, d1, d2, d3 = qd[0] - ref[1, 0], qd[1] - ref[1, 1], qd[2] - ref[1, 2], qd[3] - ref[1, 3]
+    a_y = ref[2, 0] - (k_t[0] * e0 + k_t[1] * d0)
+    a_z = ref[2, 1] - (k_t[0] * e1 + k_t[1] * d1)
+    a_theta = ref[2, 2] - (k_rot[0, 0] * e2 + k_rot[0, 1] * d2 + k_rot[0, 2] * e3
+                           + k_rot[0, 3] * d3)
+    a_psi = ref[2, 3] - (k_rot[1, 0] * e2 + k_rot[1, 1] * d2 + k_rot[1, 2] * e3
+                         + k_rot[1, 3] * d3)
+    # m z0'' = -(U1 + U2) - m g,  jy theta'' = l1 U1 - l2 U2 (+ gyroscopic, in the model)
+    b0, b1 = -mass * (a_z + grav), jy * a_theta
+    u1, u2 = unmix[0, 0] * b0 + unmix[0, 1] * b1, unmix[1, 0] * b0 + unmix[1, 1] * b1
+    # m y0'' = U3 + U4,  jy psi'' = l1 U3 - l2 U4
+    b0, b1 = mass * a_y, jy * a_psi
+    u3, u4 = unmix[0, 0] * b0 + unmix[0, 1] * b1, unmix[1, 0] * b0 + unmix[1, 1] * b1
+    forces[:] = 0.0
+    for r, u in enumerate((u1, u2, u3, u4)):
+        if u >= 0.0:
+            forces[int(pairs[2 * r])] = abs(u)
+        else:
+            forces[int(pairs[2 * r + 1])] = abs(u)
+    return u1, u2, u3, u4
+
+
+@njit
+def digital_inversion_reset(pa, p, s, gaps, rates, currents, flux, ref, has_meas):
+    """Nothing to reset: the law has no internal state."""
+
+
+@njit
+def digital_inversion_compute(pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info):
+    """
+    One sample: state feedback, then the chopper inversion (or the ideal-actuator forces).
+
+    ``info[0]`` = U1 [N], ``info[1]`` = largest duty ratio (0 with ideal actuators).
+    """
+    nd = pa.M.shape[0]
+    q, qd = np.empty(nd), np.empty(nd)
+    dofs_from_gaps(pa, gaps, q)
+    dof_rates(pa, rates, qd)
+    u = _pair_forces(p, q, qd, ref, out)
+    info[0] = u[0]
+    if p[0] > 0.0:  # ideal actuators: the coil forces are the output
+        info[1] = 0.0
+        return
+    supply, d_const = p[1], p[2]
+    pairs = _views(p)[3]
+    duty_max = -1.0
+    for r in range(4):
+        pos, neg = int(pairs[2 * r]), int(pairs[2 * r + 1])
+        busy, idle = (pos, neg) if out[pos] > 0.0 else (neg, pos)
+        f_busy, f_idle = out[busy], out[idle]
+        # The idle magnet free-wheels (gamma = 0) and still pulls: the busy one adds it.
+        c0, c1, c2, c3 = chopper_cubic(currents[idle], gaps[idle],
+                                       coil_inductance(pa, idle, gaps[idle]), pa.R[idle],
+                                       supply, dt, d_const)
+        residual = c0
+        gamma_idle = duty_ratio(c0, c1, c2, c3, f_idle, 8)
+        c0, c1, c2, c3 = chopper_cubic(currents[busy], gaps[busy],
+                                       coil_inductance(pa, busy, gaps[busy]), pa.R[busy],
+                                       supply, dt, d_const)
+        gamma_busy = duty_ratio(c0, c1, c2, c3, f_busy + residual, 8)
+        out[idle], out[busy] = gamma_idle * supply, gamma_busy * supply
+        for gamma in (gamma_idle, gamma_busy):
+            if duty_max == duty_max and not gamma <= duty_max:
+                duty_max = gamma  # a NaN sticks
+    info[1] = duty_max
