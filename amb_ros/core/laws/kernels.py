@@ -11,6 +11,7 @@ import numpy as np
 
 from .explicit_fl import explicit_fl_compute, explicit_fl_reset
 from .feedback_linearization import fl_reset, flux_product_compute, flux_sum_compute
+from .digital_inversion import digital_inversion_compute, digital_inversion_reset
 from .pid import pid_compute, pid_reset
 from .backstepping import backstepping_compute, backstepping_reset
 from .clf import clf_reset, praly_compute, sontag_compute
@@ -19,6 +20,7 @@ from ..jit import njit
 FL_FLUX_SUM = 0
 FL_FLUX_PRODUCT = 1
 EXPLICIT_FL = 6
+DIGITAL_INVERSION = 3
 PID = 7
 BACKSTEPPING = 2
 CLF_PRALY = 4
@@ -34,6 +36,8 @@ def law_reset(kind, pa, p, s, gaps, rates, currents, flux, ref, has_meas):
         backstepping_reset(pa, p, s, gaps, rates, currents, flux, ref, has_meas)
     elif kind == CLF_PRALY or kind == CLF_SONTAG:
         clf_reset(pa, p, s, gaps, rates, currents, flux, ref, has_meas)
+    elif kind == DIGITAL_INVERSION:
+        digital_inversion_reset(pa, p, s, gaps, rates, currents, flux, ref, has_meas)
     elif kind == FL_FLUX_SUM or kind == FL_FLUX_PRODUCT:
         fl_reset(pa, p, s, gaps, rates, currents, flux, ref, has_meas)
     elif kind == EXPLICIT_FL:
@@ -51,6 +55,8 @@ def law_compute(kind, pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, in
         praly_compute(pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info)
     elif kind == CLF_SONTAG:
         sontag_compute(pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info)
+    elif kind == DIGITAL_INVERSION:
+        digital_inversion_compute(pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info)
     elif kind == FL_FLUX_SUM:
         flux_sum_compute(pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info)
     elif kind == FL_FLUX_PRODUCT:
