@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import Params, param
+from .changes import Staged
+from .params import ParameterError, Params, param
 
 CHANNELS = ('force.x', 'force.y', 'force.z', 'torque.x', 'torque.y', 'torque.z')
 KINDS = ('none', 'step', 'impulse', 'sine', 'chirp', 'noise', 'unbalance')
@@ -43,38 +44,42 @@ class DisturbanceParams(Params):
 
 def waveform(kind, t, amplitude, frequency, frequency_end, duration, dt, noise):
     """
-    Value of one signal kind at time ``t`` since its start.
+    Values of one signal kind at times ``t`` since its start.
 
     Parameters
     ----------
     kind : str
         One of ``KINDS`` (not unbalance, which has two components).
-    t : float
+    t : ndarray, shape (n,)
         Time since the start [s], >= 0.
     amplitude, frequency, frequency_end, duration, dt : float
         As in ``DisturbanceParams``; ``dt`` is the sample period [s].
-    noise : callable
-        Returns the next filtered noise sample (unit rms before filtering).
+    noise : ndarray, shape (n,)
+        Filtered unit-rms noise samples (used by ``noise`` only).
+
+    Returns
+    -------
+    ndarray, shape (n,)
 
     """
     if kind == 'step':
-        return amplitude
+        return np.full(t.shape, float(amplitude))
     if kind == 'impulse':
-        return amplitude / dt if t < dt else 0.0
+        return np.where(t < dt, amplitude / dt, 0.0)
     if kind == 'sine':
-        return amplitude * math.sin(2.0 * math.pi * frequency * t)
+        return amplitude * np.sin(2.0 * np.pi * frequency * t)
     if kind == 'chirp':
         span = duration if duration > 0.0 else 1.0
         rate = (frequency_end - frequency) / span
-        return amplitude * math.sin(2.0 * math.pi * (frequency * t + 0.5 * rate * t * t))
+        return amplitude * np.sin(2.0 * np.pi * (frequency * t + 0.5 * rate * t * t))
     if kind == 'noise':
-        return amplitude * noise()
-    return 0.0
+        return amplitude * noise
+    return np.zeros(t.shape)
 
 
-class DisturbanceGenerator:
+class DisturbanceGenerator(Staged):
     """
-    Evaluate the wrench and the sensor injection sample by sample.
+    Evaluate the wrench and the sensor injection for a stretch of samples.
 
     Parameters
     ----------
@@ -88,6 +93,7 @@ class DisturbanceGenerator:
     """
 
     def __init__(self, params, dt, ndof):
+        super().__init__()
         self.dt = float(dt)
         self.ndof = ndof
         self.configure(params)
@@ -95,56 +101,92 @@ class DisturbanceGenerator:
     def configure(self, params):
         """Apply new settings; the noise restarts from its seed."""
         if params.injection_dof >= self.ndof:
-            raise ValueError(f'injection_dof {params.injection_dof} >= {self.ndof} DOFs')
+            raise ParameterError(f'injection_dof {params.injection_dof} >= {self.ndof} DOFs')
         self.params = params
         self.rng = np.random.default_rng(params.seed)
-        self.noise_state = 0.0
-        self.noise_gain = 1.0 - math.exp(-2.0 * math.pi * params.bandwidth * self.dt)
+        self.noise_state = np.zeros(1)
+        a = 1.0 - math.exp(-2.0 * math.pi * params.bandwidth * self.dt)
+        self.noise_filter = (np.array([a]), np.array([1.0, a - 1.0]))
+        self.noise_scale = math.sqrt((2.0 - a) / a)
 
-    def _noise(self):
-        a = self.noise_gain
-        # First-order low-pass of unit white noise, scaled to unit rms output.
-        self.noise_state += a * (self.rng.standard_normal() - self.noise_state)
-        return self.noise_state * math.sqrt((2.0 - a) / a)
+    def _prepare(self, changes):
+        new = self.params.replace(**changes)
+        if new.injection_dof >= self.ndof:
+            raise ParameterError(f'injection_dof {new.injection_dof} >= {self.ndof} DOFs')
+        return new
+
+    def _apply(self, params):
+        self.configure(params)
 
     def _active(self, t):
         p = self.params
-        return t >= p.start_time and (p.duration <= 0.0 or t < p.start_time + p.duration)
+        return (t >= p.start_time) & ((p.duration <= 0.0) | (t < p.start_time + p.duration))
 
-    def wrench(self, t):
+    def _noise(self, count):
         """
-        External wrench at time ``t``.
+        The next ``count`` samples of the filtered noise, unit rms.
+
+        A first-order low-pass of unit white noise (``scipy.signal.lfilter`` carrying its
+        state, so a stretch drawn at once equals the same samples drawn one by one).
+        """
+        if count == 0:
+            return np.zeros(0)
+        from scipy.signal import lfilter
+        b, a = self.noise_filter
+        y, self.noise_state = lfilter(b, a, self.rng.standard_normal(count),
+                                      zi=self.noise_state)
+        return y * self.noise_scale
+
+    def table(self, times):
+        """
+        Wrench and sensor injection at sample times ``times`` [s] (in order, consecutive).
+
+        Pending changes are applied first. Noise draws are taken per sample in the order
+        injection, then wrench, as the nodes take them.
 
         Returns
         -------
-        force, torque : ndarray, shape (3,)
-            [N] and [N m] in the rig frame.
+        wrench : ndarray, shape (n, 6)
+            Force [N] and torque [N m] in the rig frame.
+        injection : ndarray, shape (n, ndof)
+            Additive excitation on the measured DOF positions [m or rad].
 
         """
+        self.apply_pending()
         p = self.params
-        wrench = np.zeros(6)
-        if p.kind == 'none' or not self._active(t):
-            return wrench[:3], wrench[3:]
+        t = np.asarray(times, dtype=float)
+        n = t.size
+        active = self._active(t)
         tau = t - p.start_time
+        inj_on = active & (p.injection_kind != 'none')
+        wr_on = active & (p.kind != 'none')
+        draws_inj = inj_on & (p.injection_kind == 'noise')
+        draws_wr = wr_on & (p.kind == 'noise')
+        order = np.stack((draws_inj, draws_wr), axis=1).ravel()  # injection first per sample
+        noise = np.zeros(2 * n)
+        noise[order] = self._noise(int(order.sum()))
+        noise_inj, noise_wr = noise[0::2], noise[1::2]
+        wrench = np.zeros((n, 6))
+        injection = np.zeros((n, self.ndof))
         if p.kind == 'unbalance':
-            angle = 2.0 * math.pi * p.frequency * tau
-            wrench[1] = p.amplitude * math.cos(angle)
-            wrench[2] = p.amplitude * math.sin(angle)
-        else:
-            wrench[CHANNELS.index(p.channel)] = waveform(
-                p.kind, tau, p.amplitude, p.frequency, p.frequency_end, p.duration, self.dt,
-                self._noise)
-        return wrench[:3], wrench[3:]
+            angle = 2.0 * np.pi * p.frequency * tau
+            wrench[:, 1] = np.where(wr_on, p.amplitude * np.cos(angle), 0.0)
+            wrench[:, 2] = np.where(wr_on, p.amplitude * np.sin(angle), 0.0)
+        elif p.kind != 'none':
+            values = waveform(p.kind, np.maximum(tau, 0.0), p.amplitude, p.frequency,
+                              p.frequency_end, p.duration, self.dt, noise_wr)
+            wrench[:, CHANNELS.index(p.channel)] = np.where(wr_on, values, 0.0)
+        if p.injection_kind != 'none':
+            values = waveform(p.injection_kind, np.maximum(tau, 0.0), p.injection_amplitude,
+                              p.injection_frequency, p.frequency_end, p.duration, self.dt,
+                              noise_inj)
+            injection[:, p.injection_dof] = np.where(inj_on, values, 0.0)
+        return wrench, injection
 
-    def injection(self, t):
-        """Additive excitation on the measured DOF positions, shape (ndof,) [m or rad]."""
-        p = self.params
-        out = np.zeros(self.ndof)
-        if p.injection_kind != 'none' and self._active(t):
-            out[p.injection_dof] = waveform(
-                p.injection_kind, t - p.start_time, p.injection_amplitude,
-                p.injection_frequency, p.frequency_end, p.duration, self.dt, self._noise)
-        return out
+    def wrench(self, t):
+        """External wrench ``(force, torque)`` at time ``t`` [s], shapes (3,), (3,)."""
+        w, _ = self.table([t])
+        return w[0, :3], w[0, 3:]
 
 
 DISTURBANCES = {k: k for k in KINDS}

@@ -9,6 +9,7 @@ reason if that fails, and swapped in at the next sample with a bumpless reset.
 ``controller/active_law`` (transient local) always names the law now driving the coils.
 """
 
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -20,10 +21,8 @@ from .common import (INPUT_QOS, LATCHED_QOS, LOOP_QOS, BadMessage, Diagnostics, 
 from ..core.controller_core import ControllerCore, ControllerParams
 from ..core.laws import LAWS, LawError, laws_for
 from ..core.params import ParameterError
-from ..core.reference import ReferenceGenerator
 from ..core.signals import FluxEstimate, Measurement
-
-_CONTROLLER_FIELDS = set(ControllerParams.__dataclass_fields__)
+from ..core.simulation import state_names
 
 
 class ControllerNode(Node):
@@ -44,11 +43,12 @@ class ControllerNode(Node):
         self.last_stamp = -1
         self.t0 = None
         self.last_voltage = None
-        self.pending_reference = None
-        self.pending_speed = None
+        self.state_names = state_names(model)
+        self.state_column = {n: k for k, n in enumerate(self.state_names)}
         self.pub_voltage = self.create_publisher(JointState, 'voltage', LOOP_QOS)
         self.pub_reference = self.create_publisher(JointState, 'reference', LOOP_QOS)
         self.pub_law = self.create_publisher(String, 'controller/active_law', LATCHED_QOS)
+        self.pub_state = self.create_publisher(JointState, 'controller/state', LOOP_QOS)
         self.pub_shadow = {}
         self.create_subscription(JointState, 'sensors', self.on_sensors, INPUT_QOS)
         self.create_subscription(JointState, 'flux', self.on_flux, INPUT_QOS)
@@ -58,56 +58,19 @@ class ControllerNode(Node):
 
     # -- parameters ------------------------------------------------------------------------
     def on_set(self, params):
-        changes = group_changes(params, '')
-        core = self.core
+        """Prepare the change in the core (laws built first); commit once the set succeeds."""
         try:
-            speed = changes.pop('rig.rotor_speed', None)  # speed-dependent laws follow it
-            unknown = [k for k in changes if k not in _CONTROLLER_FIELDS
-                       and k.split('.')[0] not in LAWS]
-            if unknown:
-                raise ParameterError(f'unknown parameter(s) {", ".join(unknown)}')
-            own = {k: v for k, v in changes.items() if k in _CONTROLLER_FIELDS}
-            new = core.params.replace(**own) if own else core.params
-            gains = {}
-            for key, value in changes.items():
-                if '.' in key:
-                    law, gain = key.split('.', 1)
-                    gains.setdefault(law, dict(core.gains.get(law, {})))[gain] = value
-            active = new.law
-            # Build first: the candidate law, new shadows, the fallback and the reference.
-            candidate = None
-            if active != core.law.NAME or active in gains:
-                candidate = core.build(active, gains.get(active))
-            shadows = ({n: core.build(n, gains.get(n)) for n in new.shadow_laws}
-                       if 'shadow_laws' in own or set(gains) & set(new.shadow_laws) else None)
-            if 'fallback_law' in own:
-                core.build(new.fallback_law)
-            for law, values in gains.items():
-                if law != active and law not in new.shadow_laws:
-                    LAWS[law].Gains.from_dict(values)
-            if set(own) & {'setpoint', 'setpoint_step', 'setpoint_step_time', 'decay_amplitude',
-                           'decay_rate'}:
-                ReferenceGenerator(new, self.plant.ndof, core.reference.nominal)
-                self.pending_reference = new
-        except (LawError, ParameterError, ValueError) as err:
+            change = self.core.prepare(group_changes(params, ''))
+        except (LawError, ParameterError) as err:
             return SetParametersResult(successful=False, reason=str(err))
-        # Commit: everything was validated.
-        if speed is not None:
-            self.pending_speed = float(speed)
-        for law, values in gains.items():
-            core.gains[law] = values
-        core.params = new
-        if candidate is not None:
-            core.pending = candidate
-        if shadows is not None:
-            core.shadows = shadows
-            self.pub_shadow = {n: p for n, p in self.pub_shadow.items() if n in shadows}
+        self.core.commit(change)  # applied at the top of the next sample
         return SetParametersResult(successful=True)
 
     # -- inputs ----------------------------------------------------------------------------
     def needs_flux(self):
         core = self.core
-        laws = [core.pending or core.law] + list(core.shadows.values())
+        laws = list(core.slots) + [law for c in core.pending for law in
+                                   (c.chosen, c.fallback, *(c.shadows or ())) if law]
         return any(law.NEEDS_FLUX for law in laws)
 
     def on_sensors(self, msg):
@@ -151,13 +114,8 @@ class ControllerNode(Node):
     # -- one sample ------------------------------------------------------------------------
     def compute(self, meas, flux):
         core = self.core
-        if self.pending_reference is not None:
-            core.reference.configure(self.pending_reference)
-            self.pending_reference = None
-        if self.pending_speed is not None:
-            self.plant.rotor_speed, self.pending_speed = self.pending_speed, None
         before = core.law.NAME
-        switching = core.pending is not None
+        switching = any(c.chosen is not None for c in core.pending)
         stamp = meas.stamp_ns
         local = Measurement(stamp - self.t0, meas.gaps, meas.gap_rates, meas.currents)
         out, info, shadow = core.compute(local, flux)
@@ -167,6 +125,11 @@ class ControllerNode(Node):
         ref = core.ref
         self.pub_reference.publish(joint_state(stamp, self.plant.DOFS, ref.position,
                                                ref.velocity, ref.acceleration, name))
+        state = np.full(len(self.state_names), np.nan)
+        for entry in core.law.STATE:
+            state[self.state_column[f'{core.law.NAME}.{entry}']] = info[entry]
+        state[-1] = float(info['fallback'])
+        self.pub_state.publish(joint_state(stamp, self.state_names, state, (), (), name))
         for law, values in shadow.items():
             pub = self.pub_shadow.get(law)
             if pub is None:

@@ -33,7 +33,6 @@ class DisturbanceNode(Node):
         self.period_ns = int(round(1e9 / rate))
         self.generator = DisturbanceGenerator(params, self.period_ns * 1e-9, len(self.dofs))
         self.frame = model
-        self.pending = None
         self.published = 0
         self.sent = {}  # stamp -> (wrench, injection) of the samples published ahead
         self.start_ns = None
@@ -48,11 +47,10 @@ class DisturbanceNode(Node):
 
     def on_set(self, params):
         try:
-            new = self.generator.params.replace(**group_changes(params, ''))
-            DisturbanceGenerator(new, self.generator.dt, len(self.dofs))
-        except (ParameterError, TypeError, ValueError) as err:
+            change = self.generator.prepare(group_changes(params, ''))
+        except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
-        self.pending = new
+        self.generator.commit(change)  # applied at the next sample the node publishes
         return SetParametersResult(successful=True)
 
     def on_clock(self, msg):
@@ -81,20 +79,18 @@ class DisturbanceNode(Node):
 
     def publish(self, stamp, t):
         """Publish the wrench and injection at time ``t`` [s] (the stamp time if None)."""
-        if self.pending is not None:
-            self.generator.configure(self.pending)
-            self.pending = None
         t = stamp * 1e-9 if t is None else t
-        injected = self.generator.injection(t)  # before the wrench, as amb sim does
-        force, torque = self.generator.wrench(t)
+        wrench, injected = self.generator.table([t])
+        force, torque = wrench[0, :3], wrench[0, 3:]
         msg = WrenchStamped()
         set_stamp(msg, stamp)
         msg.header.frame_id = self.frame
         w = msg.wrench
         w.force.x, w.force.y, w.force.z = (float(v) for v in force)
         w.torque.x, w.torque.y, w.torque.z = (float(v) for v in torque)
-        injection = joint_state(stamp, self.dofs, injected, frame_id=self.frame)
-        self.sent[stamp] = (msg, injection)
+        injection = joint_state(stamp, self.dofs, injected[0], frame_id=self.frame)
+        if self.timing == 'lockstep':  # kept to answer a resend of the tick
+            self.sent[stamp] = (msg, injection)
         self.pub_injection.publish(injection)
         self.pub_wrench.publish(msg)
         self.published += 1

@@ -26,7 +26,6 @@ class FluxEstimatorNode(Node):
         self.plant = declare_rig(self, model)
         self.period_ns = int(round(1e9 / rate))
         self.estimator = FluxEstimator(self.plant, params, self.period_ns * 1e-9)
-        self.pending = None
         self.voltages = {}        # stamp -> voltage, the last few
         self.held = None          # lockstep: sensors waiting for the voltage of k-1
         self.last = None          # (stamp, flux message) of the last estimate
@@ -43,10 +42,10 @@ class FluxEstimatorNode(Node):
     def on_set(self, params):
         changes = group_changes(params, '')
         try:
-            new = self.estimator.params.replace(**changes)
-        except (ParameterError, TypeError) as err:
+            change = self.estimator.prepare(changes)
+        except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
-        self.pending = new
+        self.estimator.commit(change)  # applied at the next estimate
         return SetParametersResult(successful=True)
 
     def on_voltage(self, msg):
@@ -81,9 +80,6 @@ class FluxEstimatorNode(Node):
         self.estimate(meas)
 
     def estimate(self, meas):
-        if self.pending is not None:
-            self.estimator.configure(self.pending)
-            self.pending = None
         previous = meas.stamp_ns - self.period_ns
         if self.timing == 'lockstep':
             v_prev = self.voltages.get(previous)

@@ -51,8 +51,6 @@ class PlantNode(Node):
             description='largest physical |voltage| (or |force|) accepted [V or N]')).value
         self.finished = False
         self.exit_code = 0
-        self.pending_options = None
-        self.pending_speed = None
         self.counts = {'rejected': 0, 'stale': 0, 'deadline_misses': 0, 'touchdowns': 0,
                        'saturated': 0, 'watchdog_trips': 0}
         self.voltage = None          # latest valid command and its stamp
@@ -134,23 +132,17 @@ class PlantNode(Node):
 
     def on_set(self, params):
         changes = group_changes(params, '')
-        rig = {k[4:]: v for k, v in changes.items() if k.startswith('rig.')}
-        options = {k: v for k, v in changes.items() if k in PlantParams.__dataclass_fields__}
+        node_only = {k: changes.pop(k) for k in ('run_steps', 'lockstep_timeout_s',
+                                                 'voltage_bound') if k in changes}
         try:
-            if rig and set(rig) != {'rotor_speed'}:
-                raise ParameterError('rig constants are read-only (only rig.rotor_speed)')
-            new = self.runner.options.replace(**options) if options else None
-            if rig:
-                self.plant.Rig.from_dict({**self.plant.rig.as_dict(), **rig})
-        except (ParameterError, ValueError) as err:
+            change = self.runner.prepare(changes) if changes else None
+        except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
-        if new is not None:
-            self.pending_options = new
-        if 'rotor_speed' in rig:
-            self.pending_speed = float(rig['rotor_speed'])
-        self.run_steps = changes.get('run_steps', self.run_steps)
-        self.timeout = changes.get('lockstep_timeout_s', self.timeout)
-        self.voltage_bound = changes.get('voltage_bound', self.voltage_bound)
+        if change is not None:
+            self.runner.commit(change)  # applied at the top of the next sample
+        self.run_steps = node_only.get('run_steps', self.run_steps)
+        self.timeout = node_only.get('lockstep_timeout_s', self.timeout)
+        self.voltage_bound = node_only.get('voltage_bound', self.voltage_bound)
         return SetParametersResult(successful=True)
 
     # -- one sample ------------------------------------------------------------------------
@@ -177,12 +169,7 @@ class PlantNode(Node):
                                            truth['force'], frame))
 
     def advance(self, command):
-        """Apply pending parameter changes and integrate to the next sample."""
-        if self.pending_options is not None:
-            self.runner.set_options(self.pending_options)
-            self.pending_options = None
-        if self.pending_speed is not None:
-            self.plant.rotor_speed, self.pending_speed = self.pending_speed, None
+        """Integrate to the next sample."""
         self.runner.advance(command, self.wrench)
         self.counts['touchdowns'] += int(self.runner.touchdown)
         self.counts['saturated'] += int(self.runner.saturated)

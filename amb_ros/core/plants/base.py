@@ -205,6 +205,15 @@ class Plant:
         """
         raise NotImplementedError
 
+    def wrench_map(self):
+        """
+        The linear map of ``wrench_to_generalized``, shape (ndof, 6).
+
+        Columns: force x, y, z [N], torque x, y, z [N m]; for a table of wrenches at once.
+        """
+        unit = np.eye(6)
+        return np.array([self.wrench_to_generalized(w[:3], w[3:]) for w in unit]).T
+
     def rhs(self, t, x, v, d, speed=None, frozen=False):
         """
         State derivative ``f(t, x, v, d)`` (the compiled ``kernels.rhs``).

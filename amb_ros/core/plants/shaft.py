@@ -73,7 +73,9 @@ class Shaft(Plant):
 
     def gyroscopic_matrix(self):
         """
-        Gyroscopic coupling per unit speed: ``jy theta'' = -p jx psi'``, ``jy psi'' = p jx theta'``.
+        Gyroscopic coupling per unit speed p (the mechanical model of Mouille & Lottin).
+
+        ``jy theta'' = -p jx psi'`` and ``jy psi'' = p jx theta'``.
 
         Returns
         -------
