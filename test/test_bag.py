@@ -12,7 +12,10 @@ from rosbags.typesys import Stores, get_typestore
 from amb_ros.core.bag import topics as T
 from amb_ros.core.bag.cdr import JointStateCodec, WrenchStampedCodec, decode_joint_state
 from amb_ros.core.bag.reader import BagError, read_bag
-from amb_ros.core.bag.writer import wrench_message, write_run
+from amb_ros.core.bag.writer import wrench_message, write_recording
+from amb_ros.core.recording import Recording
+from amb_ros.core.scenario import Scenario
+from amb_ros.core.simulation import simulate
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -60,7 +63,7 @@ def test_truncated_message_is_a_value_error():
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_sim_bag_has_every_topic_and_reads_back(run_scenario, tmp_path, storage):
     run = run_scenario('baloh_beam_product_sine', 0.05)
-    bag = write_run(run, tmp_path / 'bag', storage, {'v_max': 0.0})
+    bag = write_recording(run, tmp_path / 'bag', storage, {'v_max': 0.0})
     with AnyReader([bag], default_typestore=STORE) as reader:
         topics = {c.topic: c.msgtype for c in reader.connections}
         counts = {}
@@ -76,9 +79,29 @@ def test_sim_bag_has_every_topic_and_reads_back(run_scenario, tmp_path, storage)
                   '/disturbance', '/reference'):
         assert counts[topic] == n
     data = read_bag(bag)
+    assert isinstance(data, Recording)
     assert np.array_equal(data.joint('sensors').position, run['gaps'])
     assert np.array_equal(data.joint('voltage').effort, run['voltage'])
     assert data.custom['model'] == 'beam'
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_simulated_recording_reads_back_the_same(tmp_path, storage):
+    rec = simulate(Scenario.load('beam_pid'), 0.02)
+    data = read_bag(write_recording(rec, tmp_path / 'bag', storage))
+    assert isinstance(data, Recording) and data.path == tmp_path / 'bag'
+    assert data.storage == storage and not data.skipped
+    for quantity in ('gaps', 'voltage', 'reference_velocity'):
+        assert data[quantity].shape == rec[quantity].shape
+        assert np.array_equal(data[quantity], rec[quantity])
+    state, want = data.joint('controller/state'), rec.joint('controller/state')
+    assert state.names == want.names and np.isnan(want.position).any()
+    assert np.array_equal(state.position, want.position, equal_nan=True)
+    assert np.array_equal(data['stamp_ns'], rec['stamp_ns'])
+    assert data.laws == rec.laws
+    assert data.custom['model'] == rec.custom['model'] == 'beam'
+    assert data.rate_hz == rec.rate_hz
+    assert data.counts['/sensors'] == len(rec['stamp_ns'])
 
 
 def test_bad_bags_raise_one_line_errors(tmp_path):
@@ -96,7 +119,7 @@ def test_bad_bags_raise_one_line_errors(tmp_path):
 
 def test_corrupt_bag_gives_a_one_line_cli_error(run_scenario, tmp_path):
     run = run_scenario('baloh_beam_product_sine', 0.02)
-    bag = write_run(run, tmp_path / 'bag')
+    bag = write_recording(run, tmp_path / 'bag')
     data_file = next(bag.glob('*.mcap'))
     data_file.write_bytes(data_file.read_bytes()[:300])
     out = subprocess.run([sys.executable, '-m', 'amb_ros.tools.cli', 'analyze', str(bag)],
@@ -141,7 +164,7 @@ def test_replay_through_the_same_law_reproduces_and_another_law_differs(tmp_path
 
 def test_csv_has_one_column_per_named_channel(run_scenario, tmp_path):
     from amb_ros.tools.export import export_csv
-    bag = write_run(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'bag')
+    bag = write_recording(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'bag')
     files = {p.name: p for p in export_csv(read_bag(bag), tmp_path / 'csv')}
     header = files['sensors.csv'].read_text().splitlines()[0].split(',')
     assert header == ['stamp_s', 'bag_time_s', 'A1.position', 'A2.position', 'A1.velocity',
@@ -172,7 +195,7 @@ def test_undecodable_type_is_skipped_and_named(tmp_path):
 
 def test_player_refuses_a_topic_that_is_not_in_the_bag(run_scenario, tmp_path):
     from amb_ros.tools.launcher import executable
-    bag = write_run(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'bag')
+    bag = write_recording(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'bag')
     out = subprocess.run(executable('player') + ['--ros-args', '-p', f'bag:={bag}', '-p',
                                                  'topics:=[/nothing]'],
                          capture_output=True, text=True, timeout=60)

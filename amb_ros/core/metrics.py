@@ -181,7 +181,7 @@ def analyze(data):
 
     Parameters
     ----------
-    data : BagData
+    data : Recording
         From ``read_bag``.
 
     Returns

@@ -66,7 +66,7 @@ def _default_bag(name):
 
 
 def cmd_sim(args):
-    from ..core.bag.writer import write_run
+    from ..core.bag.writer import write_recording
     from ..core.scenario import Scenario
     from ..core.simulation import simulate
     try:
@@ -85,8 +85,8 @@ def cmd_sim(args):
     bag = Path(args.bag) if args.bag else _default_bag(scenario.name)
     options = scenario.plant_options()
     try:
-        write_run(run, bag, args.storage, {'v_max': options.v_max,
-                                           'rig': scenario.rig('plant')})
+        write_recording(run, bag, args.storage, {'v_max': options.v_max,
+                                                 'rig': scenario.rig('plant')})
     except ValueError as err:
         return _fail('sim', err)
     return report(bag, scenario.name, args)

@@ -30,7 +30,7 @@ def replay(data, law, overrides=()):
 
     Parameters
     ----------
-    data : BagData
+    data : Recording
         A bag with ``sensors`` and ``voltage``.
     law : str
         Law to replay.

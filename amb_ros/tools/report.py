@@ -31,7 +31,7 @@ def overview(data, out_path, title=None):
 
     Parameters
     ----------
-    data : BagData
+    data : Recording
         From ``read_bag``.
     out_path : Path
         PNG file to write.

@@ -28,10 +28,10 @@ from collections import defaultdict
 from dataclasses import dataclass
 from io import BytesIO
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
+from . import topics as T
 from .cdr import joint_state_layout
 
 NS = 1_000_000_000
@@ -499,9 +499,14 @@ def _write_chunk(storage, records, plan, first, last, lo):
     storage.chunks.append(rec)
 
 
-def synthetic_run(duration_s=2.0, rate_hz=10000.0, shadows=('pid',), seed=0):
+def synthetic_recording(duration_s=2.0, rate_hz=10000.0, shadows=('pid',), seed=0):
     """
-    Make a ``simulation.Run``-like run of the beam with random arrays (no simulator).
+    Make a ``Recording`` of the beam with random arrays (no simulator).
+
+    Every topic of ``JOINT_LAYOUT`` (the fields it carries random, the others of width 0;
+    ``controller/state`` with the beam's state names), one ``controller/shadow/<name>`` per
+    shadow law, ``disturbance`` and one ``controller/active_law`` message: with the
+    diagnostics, 10 messages per sample with one shadow law.
 
     Parameters
     ----------
@@ -516,34 +521,42 @@ def synthetic_run(duration_s=2.0, rate_hz=10000.0, shadows=('pid',), seed=0):
 
     Returns
     -------
-    types.SimpleNamespace
-        With the attributes of ``simulation.Run`` (``arrays``, ``laws``, ``shadow``, ...).
+    Recording
 
     """
+    from ..recording import JointSeries, Recording
+    from ..simulation import state_names
     rng = np.random.default_rng(seed)
     n = int(round(duration_s * rate_hz))
-    coils, dofs = ('A1', 'A2'), ('theta',)
-    widths = {'gaps': 2, 'gap_rates': 2, 'currents': 2, 'flux_est': 2, 'force_est': 2,
-              'voltage': 2, 'q': 1, 'qd': 1, 'Q': 1, 'flux': 2, 'force': 2, 'wrench': 6,
-              'injection': 1, 'reference': 1}
-    arrays = {k: rng.standard_normal((n, w)) for k, w in widths.items()}
-    arrays['stamp_ns'] = np.arange(n, dtype=np.int64) * int(round(1e9 / rate_hz))
-    for flag in ('touchdown', 'saturated', 'fallback'):
-        arrays[flag] = np.zeros(n, dtype=bool)
-    laws = ['pid'] * n
-    return SimpleNamespace(scenario='synthetic', model='beam', dofs=dofs, coils=coils,
-                           rate_hz=float(rate_hz), law_output='voltage', arrays=arrays,
-                           laws=laws, shadow={s: rng.standard_normal((n, 2)) for s in shadows},
-                           plant=None)
+    stamps = np.arange(n, dtype=np.int64) * int(round(1e9 / rate_hz))
+    names = {'coils': ['A1', 'A2'], 'dofs': ['theta'], 'state': state_names('beam')}
+    joints = {}
+    for topic, (kind, fields) in T.JOINT_LAYOUT.items():
+        width = len(names[kind])
+        arrays = [rng.standard_normal((n, width if f else 0)) for f in fields]
+        joints[T.bag_topic(topic)] = JointSeries(list(names[kind]), stamps, stamps, *arrays,
+                                                 frame_id='beam')
+    for law in shadows:
+        joints[T.bag_topic(T.SHADOW_PREFIX + law)] = JointSeries(
+            list(names['coils']), stamps, stamps, np.zeros((n, 0)), np.zeros((n, 0)),
+            rng.standard_normal((n, 2)), frame_id='beam')
+    custom = {'model': 'beam', 'scenario': 'synthetic', 'rate_hz': float(rate_hz),
+              'law_output': 'voltage', 'source': 'synthetic', 'rig': {}}
+    wrench = rng.standard_normal((n, 6))
+    flags = {flag: np.zeros(n, dtype=bool) for flag in ('fallback', 'touchdown', 'saturated')}
+    return Recording(joints=joints, wrenches={T.bag_topic(T.DISTURBANCE): (stamps, wrench)},
+                     strings={T.bag_topic(T.ACTIVE_LAW): [(0, 'pid')]}, custom=custom,
+                     samples=flags)
 
 
 def bench_bag_write(duration_s=2.0, rate_hz=10000.0, storages=('mcap', 'sqlite3')):
     """
-    Messages per second of ``write_run`` (bulk) against rosbags' ``Writer.write`` loop.
+    Messages per second of ``write_recording`` (bulk) against rosbags' ``Writer.write`` loop.
 
-    The run is the beam (``synthetic_run``: 9 messages per sample). The baseline is rosbags'
-    Writer fed the same ready bytes (read back from the bulk bag) one ``write`` per message,
-    open to close; the bulk time is ``write_run`` open to close, encoding included.
+    The run is the beam (``synthetic_recording``: 10 messages per sample). The baseline is
+    rosbags' Writer fed the same ready bytes (read back from the bulk bag) one ``write`` per
+    message, open to close; the bulk time is ``write_recording`` open to close, encoding
+    included.
 
     Parameters
     ----------
@@ -563,15 +576,15 @@ def bench_bag_write(duration_s=2.0, rate_hz=10000.0, storages=('mcap', 'sqlite3'
 
     """
     from rosbags.rosbag2 import Reader
-    from .writer import open_writer, write_run
-    run = synthetic_run(duration_s, rate_hz)
-    out = {'samples': len(run.arrays['stamp_ns'])}
+    from .writer import open_writer, write_recording
+    rec = synthetic_recording(duration_s, rate_hz)
+    out = {'samples': len(rec['stamp_ns'])}
     with tempfile.TemporaryDirectory() as tmp:
-        write_run(synthetic_run(0.01, rate_hz), Path(tmp) / 'warm_up')  # imports, type store
+        write_recording(synthetic_recording(0.01, rate_hz), Path(tmp) / 'warm_up')  # imports
         for storage in storages:
             bag = Path(tmp) / f'bulk_{storage}'
             t0 = time.perf_counter()
-            write_run(run, bag, storage)
+            write_recording(rec, bag, storage)
             t_bulk = time.perf_counter() - t0
             with Reader(bag) as reader:
                 conns = list(reader.connections)

@@ -1,5 +1,5 @@
 """
-Read a rosbag2 bag (mcap or sqlite3, ours or any other tool's) into numpy arrays per topic.
+Read a rosbag2 bag (mcap or sqlite3, ours or any other tool's) into a ``Recording``.
 
 JointState topics are decoded with the fast CDR decoder; other types through the Jazzy type
 store. Every failure becomes a ``BagError`` with one line that names the problem; topics that
@@ -7,7 +7,6 @@ cannot be decoded are skipped and listed, the rest is still read.
 """
 
 import json
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -17,55 +16,11 @@ from rosbags.rosbag2 import Reader
 from . import topics as T
 from .cdr import decode_joint_state, joint_state_layout
 from .writer import typestore
+from ..recording import JointSeries, Recording
 
 
 class BagError(ValueError):
     """A bag that cannot be read, with a one-line reason."""
-
-
-@dataclass
-class JointSeries:
-    """
-    A JointState topic as arrays.
-
-    Attributes
-    ----------
-    names : list of str
-        Joint names of the first message.
-    stamp_ns, bag_ns : ndarray of int64, shape (n,)
-        Header stamps and bag (receive) times [ns].
-    position, velocity, effort : ndarray, shape (n, len(names)) or (n, 0)
-
-    """
-
-    names: list
-    stamp_ns: np.ndarray
-    bag_ns: np.ndarray
-    position: np.ndarray
-    velocity: np.ndarray
-    effort: np.ndarray
-    frame_id: str = ''
-
-    def __len__(self):
-        return len(self.stamp_ns)
-
-
-@dataclass
-class BagData:
-    """Everything read from one bag."""
-
-    path: Path
-    joints: dict = field(default_factory=dict)
-    wrenches: dict = field(default_factory=dict)
-    strings: dict = field(default_factory=dict)
-    counts: dict = field(default_factory=dict)
-    custom: dict = field(default_factory=dict)
-    skipped: list = field(default_factory=list)
-    storage: str = ''
-
-    def joint(self, topic):
-        """Return the JointSeries of ``topic`` (relative or absolute name) or None."""
-        return self.joints.get(T.bag_topic(topic))
 
 
 def _metadata(path):
@@ -105,7 +60,9 @@ def read_bag(path, topics=None):
 
     Returns
     -------
-    BagData
+    Recording
+        ``path``, ``joints``, ``wrenches``, ``strings``, ``counts``, ``custom`` (the
+        ``amb_ros.*`` custom data), ``skipped`` and ``storage``; no per-sample flags.
 
     Raises
     ------
@@ -120,7 +77,7 @@ def read_bag(path, topics=None):
     if not path.is_dir():
         raise BagError(f'{path}: not a bag folder')
     storage, custom = _metadata(path)
-    data = BagData(path=path, custom=custom, storage=storage)
+    data = Recording(path=path, custom=custom, storage=storage)
     wanted = None if topics is None else {T.bag_topic(t) for t in topics}
     store = typestore()
     try:
