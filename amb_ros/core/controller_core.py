@@ -105,6 +105,8 @@ def control(pa, kinds, p_all, p_off, s_all, s_off, active, reset_active, t, dt, 
         law_compute(kinds[a], pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info)
         if not _sane(out, limit):
             out[:] = 0.0
+    if kinds.size <= 2:
+        return a, fell_back
     scratch = np.zeros(info.size)
     for j in range(2, kinds.size):
         law_compute(kinds[j], pa, p_all[p_off[j]:p_off[j + 1]], s_all[s_off[j]:s_off[j + 1]],

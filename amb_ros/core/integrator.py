@@ -14,7 +14,7 @@ being emptied is that of the physical flux, not of the clamped RK4 stages.
 import numpy as np
 
 from .jit import njit
-from .plants.kernels import constrain, rhs
+from .plants.kernels import clamp_flux, in_contact, rhs, touchdown
 
 MAX_HALVINGS = 12  # a sub-step is halved at most this often at a flux zero crossing
 
@@ -58,8 +58,16 @@ def _crossed(pa, x0, x1, nd):
     return False
 
 
+WORK_ROWS = 8  # rows of the stepper's scratch: k1..k4, stage, trial, rhs scratch, command
+
+
+def work_buffer(nx, ncoil):
+    """Scratch array of the stepper and ``plant_runner.advance``, shape (WORK_ROWS, n)."""
+    return np.zeros((WORK_ROWS, max(nx, ncoil)))
+
+
 @njit
-def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps):
+def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work):
     """
     Integrate ``x`` in place over one sample of ``dt`` [s] with the inputs held.
 
@@ -81,6 +89,8 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps):
         Sample period [s].
     steps : int
         RK4 sub-steps of a whole sample (a segment takes its share, at least one).
+    work : ndarray, shape (WORK_ROWS, >= nx)
+        Scratch (``work_buffer``), so a sample allocates nothing.
 
     Returns
     -------
@@ -89,9 +99,8 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps):
 
     """
     n = x.size
-    k1, k2, k3, k4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    tmp, trial = np.empty(n), np.empty(n)
-    work = np.empty(d.size)
+    k1, k2, k3, k4 = work[0, :n], work[1, :n], work[2, :n], work[3, :n]
+    tmp, trial, scratch = work[4, :n], work[5, :n], work[6, :d.size]
     touched = False
     for s in range(fractions.size):
         span = fractions[s] * dt
@@ -108,13 +117,17 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps):
                 sub = min(sub, remaining)
                 trial[:] = x
                 crossed = rk4_step(pa, speed, frozen, trial, v, d, sub, k1, k2, k3, k4, tmp,
-                                   work)
+                                   scratch)
                 if crossed and halvings < MAX_HALVINGS:
                     sub *= 0.5
                     halvings += 1
                     continue
                 x[:] = trial
-                touched |= constrain(pa, x)
+                if pa.unidirectional:
+                    clamp_flux(pa, x)
+                if pa.touchdown and in_contact(pa, x):  # rare: the impact
+                    touchdown(pa, x)
+                    touched = True
                 remaining -= sub
                 if remaining <= 1e-12 * h:
                     break
@@ -207,7 +220,8 @@ class ZohStepper:
             len(segments), plant.ncoil)
         speed = plant.rotor_speed if speed is None else float(speed)
         touched = zoh_step(plant.arrays, speed, bool(frozen), x, volts, fractions,
-                           np.asarray(d, dtype=float), self.dt, self.steps)
+                           np.asarray(d, dtype=float), self.dt, self.steps,
+                           work_buffer(plant.nx, plant.ncoil))
         return x, bool(touched)
 
 

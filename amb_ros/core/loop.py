@@ -32,7 +32,7 @@ Trace = namedtuple('Trace', (
 
 PlantState = namedtuple('PlantState', (
     'arrays', 'speed', 'amplifier', 'v_max', 'delay', 'steps', 'errors',
-    'x', 'pending', 'volts', 'fractions'))
+    'x', 'pending', 'volts', 'fractions', 'work'))
 EstimatorState = namedtuple('EstimatorState', ('arrays', 'blended', 'blend', 'state'))
 ControllerState = namedtuple('ControllerState', (
     'arrays', 'kinds', 'p_all', 'p_off', 's_all', 's_off', 'limit'))
@@ -83,31 +83,47 @@ def run_stretch(plant, est, ctl, dt, t0, active, reset_active, v_prev, has_v, no
     """
     n = refs.shape[0]
     nc = v_prev.size
-    command = np.empty(nc)
+    nd = out.q.shape[1]
+    # Everything taken out of the tuples once: a view made per sample costs a reference count.
+    pa, x, pending, errors = plant.arrays, plant.x, plant.pending, plant.errors
+    gaps, rates, currents = np.empty(nc), np.empty(nc), np.empty(nc)
+    flux_est, force_est, force, q_force = np.empty(nc), np.empty(nc), np.empty(nc), np.empty(nd)
+    command, info = np.empty(nc), np.empty(out.info.shape[1])
+    shadow = np.empty(out.shadow.shape[1:])
+    o_gaps, o_rates, o_currents = out.gaps, out.rates, out.currents
+    o_flux_est, o_force_est, o_voltage = out.flux_est, out.force_est, out.voltage
+    o_q, o_qd, o_q_force, o_flux, o_force = out.q, out.qd, out.q_force, out.flux, out.force
+    o_info, o_shadow = out.info, out.shadow
+    o_slot, o_fallback, o_touchdown, o_saturated = (out.slot, out.fallback, out.touchdown,
+                                                    out.saturated)
     for k in range(n):
         r = row0 + k
         t = t0 + k * dt
-        x = plant.x
-        measure(plant.arrays, x, injection[k], noise[k], plant.errors, out.gaps[r],
-                out.rates[r], out.currents[r])
-        plant_outputs(plant.arrays, x, out.force[r], out.q_force[r])
-        nd = out.q.shape[1]
-        out.q[r] = x[:nd]
-        out.qd[r] = x[nd:2 * nd]
-        out.flux[r] = x[2 * nd:]
-        estimate(est.arrays, est.blended, est.blend, dt, est.state, out.gaps[r],
-                 out.currents[r], v_prev, has_v or k > 0, out.flux_est[r], out.force_est[r])
+        measure(pa, x, injection[k], noise[k], errors, gaps, rates, currents)
+        plant_outputs(pa, x, force, q_force)
+        estimate(est.arrays, est.blended, est.blend, dt, est.state, gaps, currents, v_prev,
+                 has_v or k > 0, flux_est, force_est)
         active, fell_back = control(
             ctl.arrays, ctl.kinds, ctl.p_all, ctl.p_off, ctl.s_all, ctl.s_off, active,
-            reset_active and k == 0, t, dt, out.gaps[r], out.rates[r], out.currents[r],
-            out.flux_est[r], refs[k], ctl.limit, command, out.info[r], out.shadow[r])
-        out.voltage[r] = command
-        out.slot[r] = active
-        out.fallback[r] = fell_back
+            reset_active and k == 0, t, dt, gaps, rates, currents, flux_est, refs[k],
+            ctl.limit, command, info, shadow)
+        for c in range(nc):
+            o_gaps[r, c], o_rates[r, c], o_currents[r, c] = gaps[c], rates[c], currents[c]
+            o_flux_est[r, c], o_force_est[r, c] = flux_est[c], force_est[c]
+            o_voltage[r, c], o_force[r, c], o_flux[r, c] = command[c], force[c], x[2 * nd + c]
+            v_prev[c] = command[c]
+        for j in range(nd):
+            o_q[r, j], o_qd[r, j], o_q_force[r, j] = x[j], x[nd + j], q_force[j]
+        for e in range(info.size):
+            o_info[r, e] = info[e]
+        for j in range(shadow.shape[0]):
+            for c in range(nc):
+                o_shadow[r, j, c] = shadow[j, c]
+        o_slot[r] = active
+        o_fallback[r] = fell_back
         touched, saturated = advance(
-            plant.arrays, plant.speed, plant.amplifier, plant.v_max, plant.delay, x, command,
-            plant.pending, disturbance[k], dt, plant.steps, plant.volts, plant.fractions)
-        out.touchdown[r] = touched
-        out.saturated[r] = saturated
-        v_prev[:] = command
+            pa, plant.speed, plant.amplifier, plant.v_max, plant.delay, x, command, pending,
+            disturbance[k], dt, plant.steps, plant.volts, plant.fractions, plant.work)
+        o_touchdown[r] = touched
+        o_saturated[r] = saturated
     return active

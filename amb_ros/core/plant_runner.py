@@ -13,7 +13,7 @@ arrays), and the rotor speed is passed to the kernels as the operating point.
 import numpy as np
 
 from .changes import Staged
-from .integrator import chopper_segments, zoh_step
+from .integrator import WORK_ROWS, chopper_segments, work_buffer, zoh_step
 from .jit import njit
 from .params import ParameterError
 from .plants.base import MU0, PlantParams
@@ -34,7 +34,7 @@ def plant_outputs(pa, x, force, q_force):
 
 @njit
 def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, steps, volts,
-            fractions):
+            fractions, work):
     """
     Integrate ``x`` in place over one sample behind the amplifier.
 
@@ -63,6 +63,8 @@ def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, step
         RK4 sub-steps per sample.
     volts, fractions : ndarray, shape (nc + 1, nc), (nc + 1,)
         Segment buffers.
+    work : ndarray, shape (WORK_ROWS, >= max(nx, nc))
+        Scratch (``integrator.work_buffer``).
 
     Returns
     -------
@@ -74,7 +76,8 @@ def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, step
     """
     nc = command.size
     nd = d.size
-    applied = command.copy()
+    applied = work[WORK_ROWS - 1, :nc]
+    applied[:] = command
     if delay:
         for c in range(nc):
             applied[c], pending[c] = pending[c], command[c]
@@ -100,7 +103,7 @@ def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, step
             volts[0, c] = v
         fractions[0] = 1.0
         fractions[1:] = 0.0
-    touched = zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps)
+    touched = zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work)
     return touched, saturated
 
 
@@ -132,6 +135,7 @@ class PlantRunner(Staged):
         self._use(plant)
         nc = plant.ncoil
         self.volts, self.fractions = np.zeros((nc + 1, nc)), np.zeros(nc + 1)
+        self.work = work_buffer(plant.nx, nc)
 
     def _use(self, plant):
         o = plant.options
@@ -222,5 +226,6 @@ class PlantRunner(Staged):
         self.touchdown, self.saturated = advance(
             plant.arrays, self.speed, self.amplifier, float(o.v_max),
             bool(o.computation_delay), self.x, command, self.pending_command,
-            np.asarray(d, dtype=float), self.dt, self.steps, self.volts, self.fractions)
+            np.asarray(d, dtype=float), self.dt, self.steps, self.volts, self.fractions,
+            self.work)
         self.k += 1

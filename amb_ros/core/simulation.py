@@ -178,7 +178,7 @@ class Loop:
         plant = PlantState(runner.plant.arrays, runner.speed, runner.amplifier,
                            float(o.v_max), bool(o.computation_delay), runner.steps,
                            runner.sensors.errors, runner.x, runner.pending_command,
-                           runner.volts, runner.fractions)
+                           runner.volts, runner.fractions, runner.work)
         estimator = EstimatorState(est.plant.arrays, est.blended, est.blend, est.state)
         controller = ControllerState(ctl.plant.arrays, ctl.kinds, ctl.p_all, ctl.p_off,
                                      ctl.s_all, ctl.s_off, float(ctl.params.output_limit))

@@ -10,7 +10,10 @@ python-control's ``updfcn(t, x, u, params)`` takes its parameters. Shapes: ``nd`
 
 from collections import namedtuple
 
+import numba
 import numpy as np
+from numba import types
+from numba.experimental import structref
 
 from ..jit import njit
 
@@ -19,7 +22,7 @@ MU0 = 4e-7 * np.pi  # permeability of free space [H/m]
 RELUCTANCE = 0  # coil model: i = R(g) phi / N, F = phi^2 / (mu0 A) (Baloh et al. (5), (24))
 BALL = 1        # coil model: L(x) = L + 2C/x, F = C (i/x)^2 (Tandon et al. (2)-(3))
 
-PlantArrays = namedtuple('PlantArrays', (
+_FIELDS = (
     'J',            # (nc, nd) gap Jacobian, g = g0 + J q [m/m or m/rad]
     'J_pinv',       # (nd, nc) least-squares DOFs from gaps
     'g0',           # (nc,) nominal gaps [m]
@@ -30,6 +33,10 @@ PlantArrays = namedtuple('PlantArrays', (
     'R',            # (nc,) coil resistances [Ohm]
     'N',            # (nc,) turns
     'area',         # (nc,) pole areas [m^2]
+    'inv_area',     # (nc,) 1 / A [1/m^2]  (reciprocals: a division costs ~20 cycles)
+    'inv_n',        # (nc,) 1 / N
+    'inv_mu0_n',    # (nc,) 1 / (mu0 N) [A/(T m)]
+    'inv_mu0_area',  # (nc,) 1 / (mu0 A) [N/Wb^2]
     'g_iron',       # (nc,) iron path as an equivalent gap [m]
     'gap_stop',     # (nc,) smallest reachable gap [m]
     'sat_gap',      # (nc,) saturated iron as an extra gap [m]
@@ -42,7 +49,39 @@ PlantArrays = namedtuple('PlantArrays', (
     'unidirectional',  # amplifier passes no negative current (flux stays >= 0)
     'touchdown',    # the backup bearing stops the rotor
     'restitution',  # coefficient of restitution of a touchdown (0 = plastic)
-))
+)
+
+
+if numba.config.DISABLE_JIT:  # interpreted: a plain record with the same attributes
+    PlantArrays = namedtuple('PlantArrays', _FIELDS)
+else:
+    @structref.register
+    class PlantArraysType(types.StructRef):
+        """numba type of ``PlantArrays``."""
+
+        def preprocess_fields(self, fields):
+            return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+    class PlantArrays(structref.StructRefProxy):
+        """
+        The immutable arrays and constants of one rig, passed to every kernel by reference.
+
+        A numba StructRef rather than a tuple: a tuple of ~20 arrays is passed to each
+        kernel call as ~150 machine words, which made every call site cost ~100 ns.
+        """
+
+        def __new__(cls, **values):
+            self = structref.StructRefProxy.__new__(cls, *(values[f] for f in _FIELDS))
+            self.values = values  # the same objects, for attribute access from Python
+            return self
+
+        def __getattr__(self, name):
+            try:
+                return self.__dict__['values'][name]
+            except KeyError:
+                raise AttributeError(name) from None
+
+    structref.define_proxy(PlantArrays, PlantArraysType, list(_FIELDS))
 
 
 def contact_rows(J, g0, gap_min, gap_max):
@@ -82,19 +121,44 @@ def coil_current(pa, c, g, phi):
     Current of coil ``c`` [A] at gap ``g`` [m] and flux ``phi`` [Wb].
 
     Reluctance model (Ampere's law, Baloh et al. Sec. 2): ``i = (2 g + g_iron) B / (mu0 N)``
-    with ``B = phi / A``; with ``b_sat`` the iron adds the MMF
-    ``sat_gap w ln(1 + exp((|B| - B_sat) / w))`` (knee ``w = 0.05 B_sat``), so beyond B_sat
-    the saturated iron acts as the extra gap ``sat_gap``. Ball: ``i = N phi / L(x)``.
+    with ``B = phi / A``; with ``b_sat`` the iron adds the MMF of ``saturation_mmf``.
+    Ball (Tandon et al. (3)): ``i = N phi / L(x)``.
     """
     if pa.coil_model == BALL:
-        return pa.N[c] * phi / (pa.ball_l + 2.0 * pa.ball_c / g)
-    b = phi / pa.area[c]
+        return ball_current(pa, c, g, phi)
+    return reluctance_current(pa, c, g, phi)
+
+
+# The coil maps are small separate kernels: numba's IR inlining (inline='always') and one
+# function holding every model's branch both made the right-hand side ~10x slower.
+@njit
+def reluctance_current(pa, c, g, phi):
+    """Reluctance-model current [A]: ``(2 g + g_iron) B / (mu0 N)`` plus saturation."""
+    b = phi * pa.inv_area[c]
     mmf = (2.0 * g + pa.g_iron[c]) * b
     if pa.b_sat > 0.0:
-        w = 0.05 * pa.b_sat
-        excess = w * np.logaddexp(0.0, (abs(b) - pa.b_sat) / w)  # ~ max(|B| - B_sat, 0)
-        mmf += pa.sat_gap[c] * np.sign(b) * excess
-    return mmf / (MU0 * pa.N[c])
+        mmf += saturation_mmf(pa, c, b)
+    return mmf * pa.inv_mu0_n[c]
+
+
+@njit
+def saturation_mmf(pa, c, b):
+    """
+    Extra MMF of saturated iron, as B times a length [T m] at flux density ``b`` [T].
+
+    ``sat_gap w ln(1 + exp((|B| - B_sat) / w))`` (knee ``w = 0.05 B_sat``): nil below B_sat,
+    beyond it the saturated iron acts as the extra gap ``sat_gap`` (relative permeability
+    falling to 1), so the current needed for more flux rises steeply but finitely.
+    """
+    w = 0.05 * pa.b_sat
+    excess = w * np.logaddexp(0.0, (abs(b) - pa.b_sat) / w)  # ~ max(|B| - B_sat, 0)
+    return pa.sat_gap[c] * np.sign(b) * excess
+
+
+@njit
+def ball_current(pa, c, g, phi):
+    """Ball current [A], ``i = N phi / (L + 2C/x)`` (Tandon et al. (3))."""
+    return pa.N[c] * phi / (pa.ball_l + 2.0 * pa.ball_c / g)
 
 
 @njit
@@ -114,9 +178,9 @@ def coil_force(pa, c, g, phi):
     (Tandon et al. (2)).
     """
     if pa.coil_model == BALL:
-        i = coil_current(pa, c, g, phi)
+        i = ball_current(pa, c, g, phi)
         return pa.ball_c * (i / g) ** 2
-    return phi * phi / (MU0 * pa.area[c])
+    return phi * phi * pa.inv_mu0_area[c]
 
 
 @njit
@@ -224,7 +288,7 @@ def rhs(pa, speed, frozen, x, v, d, out, work):
         if frozen:
             out[2 * nd + c] = 0.0
             continue
-        phid = (v[c] - pa.R[c] * coil_current(pa, c, g, phi)) / pa.N[c]
+        phid = (v[c] - pa.R[c] * coil_current(pa, c, g, phi)) * pa.inv_n[c]
         if pa.unidirectional and phi <= 0.0 and phid < 0.0:
             phid = 0.0
         out[2 * nd + c] = phid
@@ -364,27 +428,48 @@ def constrain(pa, x):
         True when a limit was active.
 
     """
-    nd = pa.M.shape[0]
-    nc = pa.g0.size
     if pa.unidirectional:
-        for c in range(nc):
-            if x[2 * nd + c] < 0.0:
-                x[2 * nd + c] = 0.0
-    if not pa.touchdown:
-        return False
+        clamp_flux(pa, x)
+    if pa.touchdown and in_contact(pa, x):
+        touchdown(pa, x)
+        return True
+    return False
+
+
+@njit
+def clamp_flux(pa, x):
+    """A unidirectional amplifier's flux stops at zero."""
+    nd = pa.M.shape[0]
+    for c in range(pa.g0.size):
+        if x[2 * nd + c] < 0.0:
+            x[2 * nd + c] = 0.0
+
+
+@njit
+def in_contact(pa, x):
+    """Whether any gap limit is violated (the common case, no contact, allocates nothing)."""
+    a = pa.contact_a
+    for i in range(a.shape[0]):
+        s = 0.0
+        for j in range(a.shape[1]):
+            s += a[i, j] * x[j]
+        if s < pa.contact_lim[i]:
+            return True
+    return False
+
+
+@njit
+def touchdown(pa, x):
+    """The impact of ``constrain`` in place on ``x``: projection, then the contact impulse."""
+    nd = pa.M.shape[0]
     a = pa.contact_a
     ncon = a.shape[0]
-    hit = False
     violated = np.zeros(ncon, dtype=np.bool_)
     for i in range(ncon):
         s = 0.0
         for j in range(nd):
             s += a[i, j] * x[j]
-        if s < pa.contact_lim[i]:
-            violated[i] = True
-            hit = True
-    if not hit:
-        return False
+        violated[i] = s < pa.contact_lim[i]
     q = x[:nd].copy()
     _contact_solve(pa, q, pa.contact_lim, violated)
     x[:nd] = q
@@ -406,7 +491,6 @@ def constrain(pa, x):
     if any_touch:
         _contact_solve(pa, qd, target, touching)
         x[nd:2 * nd] = qd
-    return True
 
 
 # -- the coil maps over every coil (for the Python API and the design steps) ---------------
