@@ -464,16 +464,15 @@ def touchdown(pa, x):
     nd = pa.M.shape[0]
     a = pa.contact_a
     ncon = a.shape[0]
-    violated = np.zeros(ncon, dtype=np.bool_)
-    for i in range(ncon):
-        s = 0.0
-        for j in range(nd):
-            s += a[i, j] * x[j]
-        violated[i] = s < pa.contact_lim[i]
+    # Every row is a candidate, not only the violated ones: the projection onto one stop can
+    # push the rotor through another (M couples the translation and the tilt), and
+    # _contact_solve adds the rows as they become violated.
     q = x[:nd].copy()
-    _contact_solve(pa, q, pa.contact_lim, violated)
+    _contact_solve(pa, q, pa.contact_lim, np.ones(ncon, dtype=np.bool_))
     x[:nd] = q
-    # Contacts now closed (at the limit within rounding) and approaching get the impulse.
+    # Contacts now closed (at the limit within rounding): the approaching ones get the impulse,
+    # and none may approach after it (the impulse at one stop can drive the rotor into a stop
+    # it rests on, which then takes its share).
     touching = np.zeros(ncon, dtype=np.bool_)
     target = np.zeros(ncon)
     qd = x[nd:2 * nd].copy()
@@ -484,10 +483,11 @@ def touchdown(pa, x):
         for j in range(nd):
             s += a[i, j] * q[j]
             rate += a[i, j] * qd[j]
-        if s <= 1e-12 * (1.0 + abs(pa.contact_lim[i])) and rate < 0.0:
+        if s <= 1e-12 * (1.0 + abs(pa.contact_lim[i])):
             touching[i] = True
-            target[i] = -pa.restitution * rate
-            any_touch = True
+            if rate < 0.0:
+                target[i] = -pa.restitution * rate
+                any_touch = True
     if any_touch:
         _contact_solve(pa, qd, target, touching)
         x[nd:2 * nd] = qd
