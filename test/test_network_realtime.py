@@ -80,8 +80,8 @@ def test_realtime_500hz_levitates_loses_nothing_and_survives_a_controller_kill(t
 
 @attempts
 def test_every_node_exits_within_a_second_on_sigint_and_sigterm(tmp_path, run_scenario):
-    from amb_ros.core.bag.writer import write_run
-    bag = write_run(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'play')
+    from amb_ros.core.bag.writer import write_recording
+    bag = write_recording(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'play')
     names = ['plant', 'flux_estimator', 'controller', 'disturbance', 'recorder', 'player']
     for sig in (signal.SIGINT, signal.SIGTERM):
         procs = {}

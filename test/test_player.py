@@ -16,7 +16,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from amb_ros.core.bag.reader import read_bag
-from amb_ros.core.bag.writer import write_run
+from amb_ros.core.bag.writer import write_recording
 from amb_ros.core.metrics import analyze
 from amb_ros.tools.launcher import executable, stop
 from rosnet import BASE_DOMAIN, isolate
@@ -55,7 +55,7 @@ def play_into_recorder(bag, out, env, extra=()):
 
 def test_round_trip_keeps_every_message_its_bytes_and_timing(run_scenario, tmp_path):
     run = run_scenario('baloh_beam_product_sine', 0.3, '/**.rate_hz:=1000.0')
-    original = write_run(run, tmp_path / 'original')
+    original = write_recording(run, tmp_path / 'original')
     copy = tmp_path / 'copy'
     play_into_recorder(original, copy, env_for(4))
     a, b = read_bag(original), read_bag(copy)
@@ -99,8 +99,8 @@ def test_a_bag_written_by_another_tool_plays_and_analyzes(tmp_path):
 
 
 def test_recorder_splits_by_size_into_complete_bags(run_scenario, tmp_path):
-    original = write_run(run_scenario('baloh_beam_product_sine', 0.3, '/**.rate_hz:=1000.0'),
-                         tmp_path / 'original')
+    run = run_scenario('baloh_beam_product_sine', 0.3, '/**.rate_hz:=1000.0')
+    original = write_recording(run, tmp_path / 'original')
     recorder_out = tmp_path / 'parts'
     env = env_for(2)
     recorder = subprocess.Popen(executable('recorder') + [
@@ -123,7 +123,7 @@ def test_recorder_splits_by_size_into_complete_bags(run_scenario, tmp_path):
 
 def test_a_killed_mcap_recording_is_recovered_up_to_the_last_chunk(run_scenario, tmp_path):
     run = run_scenario('baloh_beam_product_sine', 1.5, '/**.rate_hz:=1000.0')
-    original = write_run(run, tmp_path / 'original')
+    original = write_recording(run, tmp_path / 'original')
     env = env_for(1)
     killed = tmp_path / 'killed'
     recorder = subprocess.Popen(executable('recorder') + ['--ros-args', '-p', f'path:={killed}'],

@@ -39,13 +39,13 @@ def _format(value):
     return str(value)
 
 
-def print_table(results, out=sys.stdout):
-    """Print metrics of several bags side by side (one column per bag)."""
+def print_table(results, out=sys.stdout, names=None):
+    """Print metrics of several bags side by side (one column per bag, or per ``names``)."""
     flats = [_flatten(r) for r in results]
     keys = []
     for flat in flats:
         keys.extend(k for k in flat if k not in keys)
-    names = [Path(r['bag']).name for r in results]
+    names = names or [Path(r['bag']).name for r in results]
     width = max(len(k) for k in keys) + 2
     cols = [max(12, len(n) + 2) for n in names]
     print(''.ljust(width) + ''.join(n.rjust(c) for n, c in zip(names, cols)), file=out)
@@ -72,21 +72,30 @@ def cmd_sim(args):
     try:
         scenario = Scenario.load(args.scenario).override(args.param)
         scenario.validate()
+        events = [tuple(pair) for pair in args.at]
         start = time.perf_counter()
-        run = simulate(scenario, args.duration)
+        run = simulate(scenario, args.duration, events)
         elapsed = time.perf_counter() - start
     except (ParameterError, ValueError) as err:
         return _fail('sim', err)
     simulated = len(run['stamp_ns']) / run.rate_hz
     print(f'simulated {simulated:.3g} s of {scenario.name} in {elapsed:.3g} s '
           f'(real-time factor {simulated / elapsed:.3g})', file=sys.stderr)
-    if args.no_bag:
+    options = scenario.plant_options()
+    metadata = {'v_max': options.v_max, 'rig': scenario.rig('plant')}
+    if args.no_bag:  # the metrics of the recording itself
+        from ..core.metrics import analyze
+        run.custom.update(metadata)
+        metrics = analyze(run)
+        metrics['bag'] = None
+        if args.json:
+            print(json.dumps(metrics))
+        else:
+            print_table([metrics], names=[scenario.name])
         return 0
     bag = Path(args.bag) if args.bag else _default_bag(scenario.name)
-    options = scenario.plant_options()
     try:
-        write_recording(run, bag, args.storage, {'v_max': options.v_max,
-                                                 'rig': scenario.rig('plant')})
+        write_recording(run, bag, args.storage, metadata)
     except ValueError as err:
         return _fail('sim', err)
     return report(bag, scenario.name, args)
@@ -203,7 +212,13 @@ def build_parser():
         p.add_argument('--json', action='store_true', help='print the metrics as JSON')
         p.add_argument('--no-plot', action='store_true', help='skip the plot report')
         if name == 'sim':
-            p.add_argument('--no-bag', action='store_true', help='do not record')
+            p.add_argument('--no-bag', action='store_true',
+                           help='do not record; print the metrics of the run itself')
+            p.add_argument('--at', action='append', nargs=2, default=[],
+                           metavar=('T', 'node.param:=value'),
+                           help='scripted change at rig time T [s], applied at the top of '
+                                'that sample as a parameter set on the running node '
+                                '(repeatable)')
         else:
             p.add_argument('--timing', choices=('realtime', 'lockstep'))
             p.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: a free one)')
