@@ -13,45 +13,50 @@ being emptied is that of the physical flux, not of the clamped RK4 stages.
 
 import numpy as np
 
-from .jit import njit
-from .plants.kernels import clamp_flux, in_contact, rhs, touchdown
+from .jit import inline, njit
+from .plants.kernels import UNIDIRECTIONAL, clamp_flux, in_contact, rhs_of, touchdown
 
 MAX_HALVINGS = 12  # a sub-step is halved at most this often at a flux zero crossing
 
 
-@njit
-def rk4_step(pa, speed, frozen, x, v, d, h, k1, k2, k3, k4, tmp, work):
+@inline
+def rk4_step(J, Minv, gravity, gyro, coil, model, speed, frozen, x, v, d, h, k1, k2, k3, k4, tmp,
+             work):
     """
     One classical fourth-order Runge-Kutta step of length ``h`` [s] in place on ``x``.
 
-    ``k1..k4``, ``tmp`` (nx,) and ``work`` (>= nd,) are preallocated stages (as scipy's ``rk.py``
-    keeps ``K``). Returns True when a unidirectional coil's flux, positive at the start, went
-    below zero at a stage or at the end (a zero crossing inside the step).
+    ``J`` ... ``model`` are the rig's arrays (see ``kernels.rhs_of``); ``k1..k4``, ``tmp``
+    (nx,) and ``work`` (>= nd,) are preallocated stages (as scipy's ``rk.py`` keeps ``K``).
+    Returns True when a unidirectional coil's flux, positive at the start, went below zero at a
+    stage or at the end (a zero crossing inside the step).
     """
     n = x.size
-    rhs(pa, speed, frozen, x, v, d, k1, work)
+    nd = d.size
+    one_way = model[UNIDIRECTIONAL] > 0.0
+    rhs_of(J, Minv, gravity, gyro, coil, model, speed, frozen, x, v, d, k1, work)
     for i in range(n):
         tmp[i] = x[i] + 0.5 * h * k1[i]
-    crossed = _crossed(pa, x, tmp, d.size)
-    rhs(pa, speed, frozen, tmp, v, d, k2, work)
+    crossed = one_way and _crossed(x, tmp, nd)
+    rhs_of(J, Minv, gravity, gyro, coil, model, speed, frozen, tmp, v, d, k2,
+           work)
     for i in range(n):
         tmp[i] = x[i] + 0.5 * h * k2[i]
-    crossed |= _crossed(pa, x, tmp, d.size)
-    rhs(pa, speed, frozen, tmp, v, d, k3, work)
+    crossed = crossed or (one_way and _crossed(x, tmp, nd))
+    rhs_of(J, Minv, gravity, gyro, coil, model, speed, frozen, tmp, v, d, k3,
+           work)
     for i in range(n):
         tmp[i] = x[i] + h * k3[i]
-    crossed |= _crossed(pa, x, tmp, d.size)
-    rhs(pa, speed, frozen, tmp, v, d, k4, work)
+    crossed = crossed or (one_way and _crossed(x, tmp, nd))
+    rhs_of(J, Minv, gravity, gyro, coil, model, speed, frozen, tmp, v, d, k4,
+           work)
     for i in range(n):
         x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    return crossed | _crossed(pa, tmp, x, d.size)
+    return crossed or (one_way and _crossed(tmp, x, nd))
 
 
-@njit
-def _crossed(pa, x0, x1, nd):
-    """True when a unidirectional coil's flux is positive in ``x0`` and negative in ``x1``."""
-    if not pa.unidirectional:
-        return False
+@inline
+def _crossed(x0, x1, nd):
+    """True when a coil's flux is positive in ``x0`` and negative in ``x1``."""
     for c in range(x0.size - 2 * nd):
         if x0[2 * nd + c] > 0.0 and x1[2 * nd + c] < 0.0:
             return True
@@ -101,6 +106,9 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work):
     n = x.size
     k1, k2, k3, k4 = work[0, :n], work[1, :n], work[2, :n], work[3, :n]
     tmp, trial, scratch = work[4, :n], work[5, :n], work[6, :d.size]
+    J, Minv, gravity, gyro, coil, model = pa.J, pa.Minv, pa.gravity, pa.gyro, pa.coil, pa.model
+    contact_a, contact_lim = pa.contact_a, pa.contact_lim
+    one_way, stops = pa.unidirectional, pa.touchdown
     touched = False
     for s in range(fractions.size):
         span = fractions[s] * dt
@@ -116,16 +124,16 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work):
             while remaining > 0.0:
                 sub = min(sub, remaining)
                 trial[:] = x
-                crossed = rk4_step(pa, speed, frozen, trial, v, d, sub, k1, k2, k3, k4, tmp,
-                                   scratch)
+                crossed = rk4_step(J, Minv, gravity, gyro, coil, model, speed, frozen, trial,
+                                   v, d, sub, k1, k2, k3, k4, tmp, scratch)
                 if crossed and halvings < MAX_HALVINGS:
                     sub *= 0.5
                     halvings += 1
                     continue
                 x[:] = trial
-                if pa.unidirectional:
-                    clamp_flux(pa, x)
-                if pa.touchdown and in_contact(pa, x):  # rare: the impact
+                if one_way:
+                    clamp_flux(x, d.size)
+                if stops and in_contact(contact_a, contact_lim, x):  # rare: the impact
                     touchdown(pa, x)
                     touched = True
                 remaining -= sub

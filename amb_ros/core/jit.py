@@ -54,3 +54,7 @@ if _dir is not None:
     numba.config.CACHE_DIR = _dir
 
 njit = numba.njit(cache=_dir is not None, error_model='numpy', nogil=True)
+
+# The hottest kernels (the right-hand side inside the RK4 step) are inlined where they are
+# called: numba counts references on every array passed to a call, an atomic operation each.
+inline = numba.njit(cache=_dir is not None, error_model='numpy', nogil=True, inline='always')

@@ -1,19 +1,16 @@
 """
 ``amb bench``: performance, always as a ratio against a baseline measured in the same run.
 
-Sections (``--only``): ``sim`` (real-time factor of amb sim per scenario, with and without the
-bag, and a profile of where the time goes), ``laws`` (compute time per sample of each law
-against the PID on the same rig, and of each plant step against the beam), ``bag`` (the CDR
-codec against rosbags' serializer; the bag writer against rosbags' Writer fed directly),
-``analyze`` (a 60 s, 1 kHz bag against rosbags' deserializer),
-``network`` (lockstep steps/s of the node network against a bare rclpy echo chain over the
-same processes; realtime stale fraction and latency at 500 Hz, 1 kHz and 2 kHz).
+Sections (``--only``): ``sim`` (real-time factor of amb sim per paper scenario, with and
+without the bag, against a bare compiled RK4 loop of the same plant), ``laws`` (compute time
+per sample of each law against the PID on the same rig, and of each plant step against the
+beam), ``bag`` (the CDR codec against rosbags' serializer; the bulk bag writer against
+rosbags' Writer fed ready bytes), ``analyze`` (a 60 s, 1 kHz bag against rosbags'
+deserializer), ``network`` (lockstep steps/s of the node network against a bare rclpy echo
+chain over the same processes; realtime stale fraction and latency at 500 Hz, 1 kHz, 2 kHz).
 """
 
-import cProfile
-import io
 import os
-import pstats
 import signal
 import subprocess
 import sys
@@ -24,10 +21,12 @@ from pathlib import Path
 import numpy as np
 
 from ..core.bag.cdr import JointStateCodec
-from ..core.bag.writer import open_writer, typestore, write_run
+from ..core.bag.writer import typestore, write_recording
+from ..core.jit import njit
+from ..core.plant_runner import advance
 from ..core.plants import PLANTS, make_plant
 from ..core.scenario import Scenario
-from ..core.simulation import simulate
+from ..core.simulation import Loop, simulate
 
 PAPER = ['baloh_beam_sum_sine', 'baloh_beam_product_sine', 'queiroz_disk_backstepping',
          'mouille_shaft_inversion', 'mouille_shaft_ideal_actuator', 'tsiotras_zero_bias_clf',
@@ -40,29 +39,55 @@ def _timed(func, *args):
     return out, time.perf_counter() - start
 
 
+@njit
+def _bare_loop(pa, speed, amplifier, v_max, x, v, d, dt, steps, volts, fractions, work, n):
+    """The limit of ``amb sim``: the plant's compiled steps alone, holding ``v``."""
+    pending = np.zeros(v.size)
+    for _ in range(n):
+        advance(pa, speed, amplifier, v_max, False, x, v, pending, d, dt, steps, volts,
+                fractions, work)
+
+
+def bare_plant_rtf(scenario, duration):
+    """
+    Real-time factor of a bare compiled RK4 loop of the scenario's plant.
+
+    The same rig, amplifier (linear, chopper or ideal force) and RK4 sub-steps as the
+    scenario, holding the equilibrium voltages: no law, no sensors, no estimator, no recording.
+    """
+    loop = Loop(scenario)
+    runner = loop.runner
+    x, v = runner.plant.equilibrium()
+    if runner.amplifier == 2:  # ideal force: the command is the coil force
+        v = runner.plant.force(runner.plant.gaps(x[:runner.plant.ndof]),
+                               x[2 * runner.plant.ndof:])
+    n = int(round(duration / runner.dt))
+    args = (runner.plant.arrays, runner.speed, runner.amplifier, float(runner.options.v_max),
+            x.copy(), np.asarray(v, dtype=float), np.zeros(runner.plant.ndof), runner.dt,
+            runner.steps, runner.volts, runner.fractions, runner.work)
+    _bare_loop(*args, 10)
+    _, elapsed = _timed(_bare_loop, *args, n)
+    return n * runner.dt / elapsed
+
+
 def bench_sim(duration):
-    """Real-time factor of amb sim per paper scenario at its rate, bag written or not."""
-    print(f'\n## amb sim: real-time factor ({duration:g} s per scenario, target at 10 kHz: '
-          '>= 2 with bag, >= 5 without)')
-    print(f'{"scenario":32s} {"rate":>8s} {"RTF no bag":>11s} {"RTF bag":>9s} '
-          f'{"bag/no bag":>11s}')
+    """Real-time factor of amb sim per paper scenario, with and without the bag, vs the limit."""
+    print(f'\n## amb sim: real-time factor ({duration:g} s of each paper scenario at its rate; '
+          'bars >= 50 without / >= 10 with the bag, chopper shaft >= 10 / >= 2)')
+    print(f'{"scenario":30s} {"rate":>6s} {"no bag":>8s} {"bag":>7s} {"bare loop":>10s} '
+          f'{"/ bare":>7s}  bars')
     with tempfile.TemporaryDirectory() as tmp:
         for name in PAPER:
-            scenario = Scenario.load(name)
-            run, t_sim = _timed(simulate, scenario, duration)
-            _, t_bag = _timed(write_run, run, Path(tmp) / name)
-            simulated = len(run['stamp_ns']) / run.rate_hz
-            print(f'{name:32s} {run.rate_hz:8.0f} {simulated / t_sim:11.3f} '
-                  f'{simulated / (t_sim + t_bag):9.3f} {(t_sim + t_bag) / t_sim:11.2f}')
-    profile = cProfile.Profile()
-    profile.enable()
-    simulate(Scenario.load('baloh_beam_product_sine'), duration)
-    profile.disable()
-    out = io.StringIO()
-    pstats.Stats(profile, stream=out).sort_stats('tottime').print_stats(8)
-    print('\nwhere the time goes (baloh_beam_product_sine, cProfile, tottime):')
-    print('\n'.join(line for line in out.getvalue().splitlines()
-                    if line.strip() and ('/' in line or 'ncalls' in line)))
+            simulate(Scenario.load(name), 0.01)  # compile (or load the cache) first
+            rec, t_sim = _timed(simulate, Scenario.load(name), duration)
+            _, t_bag = _timed(write_recording, rec, Path(tmp) / name)
+            simulated = len(rec['stamp_ns']) / rec.rate_hz
+            no_bag, bag = simulated / t_sim, simulated / (t_sim + t_bag)
+            bare = bare_plant_rtf(Scenario.load(name), duration)
+            low = name == 'mouille_shaft_inversion'  # the chopper-fed shaft
+            met = no_bag >= (10.0 if low else 50.0) and bag >= (2.0 if low else 10.0)
+            print(f'{name:30s} {rec.rate_hz:6.0f} {no_bag:8.1f} {bag:7.1f} {bare:10.1f} '
+                  f'{no_bag / bare:7.2f}  {"met" if met else "NOT met"}')
 
 
 def bench_laws(samples):
@@ -109,7 +134,7 @@ def bench_laws(samples):
 
 
 def bench_bag(count):
-    """CDR codec vs rosbags' serializer; our bag writer vs rosbags' Writer fed directly."""
+    """CDR codec vs rosbags' serializer; the bulk bag writer vs rosbags' Writer fed bytes."""
     store = typestore()
     ty = store.types
     names = ['l1', 'l2', 'l3', 'l4', 'r1', 'r2', 'r3', 'r4']
@@ -125,29 +150,15 @@ def bench_bag(count):
     print(f'\n## bag ({count} JointState messages of the shaft, 8 coils)')
     print(f'encode: ours {t_ours / count * 1e6:.2f} us, rosbags {t_ref / count * 1e6:.2f} us '
           f'-> {t_ref / t_ours:.1f}x faster')
-    payload = codec.encode(0, arr, arr, arr)
-    with tempfile.TemporaryDirectory() as tmp:
-        for storage in ('mcap', 'sqlite3'):
-            def ours():
-                w = open_writer(Path(tmp) / f'ours_{storage}', storage)
-                conn = w.add_connection('/sensors', 'sensor_msgs/msg/JointState', typestore=store)
-                for k in range(count):
-                    w.write(conn, k * 100_000, codec.encode(k * 100_000, arr, arr, arr))
-                w.close()
-
-            def direct():
-                w = open_writer(Path(tmp) / f'direct_{storage}', storage)
-                conn = w.add_connection('/sensors', 'sensor_msgs/msg/JointState', typestore=store)
-                for k in range(count):
-                    w.write(conn, k * 100_000, payload)
-                w.close()
-
-            _, t_o = _timed(ours)
-            _, t_d = _timed(direct)
-            mb = len(payload) * count / 1e6
-            print(f'writer {storage:7s}: encode+write {count / t_o:9.0f} msg/s '
-                  f'({mb / t_o:6.1f} MB/s); rosbags Writer fed bytes {count / t_d:9.0f} msg/s '
-                  f'({mb / t_d:6.1f} MB/s) -> {t_d / t_o:.2f} of the limit')
+    from ..core.bag.bulk import bench_bag_write
+    seconds = count / 10000.0
+    result = bench_bag_write(seconds, 10000.0)
+    print(f'bulk writer, {seconds:g} s of the beam at 10 kHz ({result["messages"]} messages; '
+          'the limit: rosbags Writer fed the ready bytes one write per message)')
+    for storage in ('mcap', 'sqlite3'):
+        print(f'  {storage:7s}: bulk {result[f"{storage}_bulk_msg_s"]:10.0f} msg/s, rosbags '
+              f'Writer {result[f"{storage}_rosbags_msg_s"]:9.0f} msg/s -> '
+              f'{result[f"{storage}_ratio"]:.2f}x')
 
 
 def bench_analyze(seconds):
@@ -158,7 +169,7 @@ def bench_analyze(seconds):
     scenario = Scenario.load('baloh_beam_product_sine').override(['/**.rate_hz:=1000.0'])
     run = simulate(scenario, seconds)
     with tempfile.TemporaryDirectory() as tmp:
-        bag = write_run(run, Path(tmp) / 'long')
+        bag = write_recording(run, Path(tmp) / 'long')
         _, t_ours = _timed(lambda: analyze(read_bag(bag)))
         store = typestore()
 
@@ -243,11 +254,11 @@ def main(args):
     """Run the selected sections."""
     sections = args.only or ['sim', 'laws', 'bag', 'analyze', 'network']
     if 'sim' in sections:
-        bench_sim(0.05 if args.quick else 0.2)
+        bench_sim(0.5 if args.quick else 2.0)
     if 'laws' in sections:
         bench_laws(200 if args.quick else 2000)
     if 'bag' in sections:
-        bench_bag(2000 if args.quick else 20000)
+        bench_bag(5000 if args.quick else 100000)
     if 'analyze' in sections:
         bench_analyze(6.0 if args.quick else 60.0)
     if 'network' in sections:

@@ -107,9 +107,15 @@ class Plant:
         a, lim = K.contact_rows(self.J, self.g0, self.gap_min, self.gap_max)
         f = np.ascontiguousarray
         ball = getattr(self, 'ball_constants', (0.0, 0.0))
+        coil = np.array([self.g0, self.gap_stop, self.R, self.N, 1.0 / self.N, self.area,
+                         1.0 / self.area, 1.0 / (MU0 * self.N), 1.0 / (MU0 * self.area),
+                         self.g_iron, self.sat_gap], dtype=float)
+        model = np.array([self.COIL_MODEL, self.b_sat, ball[0], ball[1],
+                          float(self.options.unidirectional)])
         return K.PlantArrays(
-            J=f(self.J, dtype=float), J_pinv=f(self.J_pinv), g0=f(self.g0, dtype=float),
-            M=f(self.M, dtype=float), Minv=f(self.Minv), gravity=f(self.gravity, dtype=float),
+            coil=coil, model=model, J=f(self.J, dtype=float), J_pinv=f(self.J_pinv),
+            g0=f(self.g0, dtype=float), M=f(self.M, dtype=float), Minv=f(self.Minv),
+            gravity=f(self.gravity, dtype=float),
             gyro=f(self.gyroscopic_matrix(), dtype=float), R=f(self.R, dtype=float),
             N=f(self.N, dtype=float), area=f(self.area, dtype=float),
             inv_area=1.0 / f(self.area, dtype=float), inv_n=1.0 / f(self.N, dtype=float),

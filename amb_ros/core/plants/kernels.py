@@ -15,7 +15,7 @@ import numpy as np
 from numba import types
 from numba.experimental import structref
 
-from ..jit import njit
+from ..jit import inline, njit
 
 MU0 = 4e-7 * np.pi  # permeability of free space [H/m]
 
@@ -42,6 +42,8 @@ _FIELDS = (
     'sat_gap',      # (nc,) saturated iron as an extra gap [m]
     'contact_a',    # (ncon, nd) backup-bearing constraints a.q >= lim (unique rows)
     'contact_lim',  # (ncon,) [m]
+    'coil',         # (11, nc) the per-coil rows G0 ... SAT_GAP below, one table for the maps
+    'model',        # (5,) MODEL, B_SAT, BALL_L, BALL_C, UNIDIRECTIONAL as floats
     'coil_model',   # RELUCTANCE or BALL
     'b_sat',        # core saturation flux density [T] (0 = linear iron)
     'ball_l',       # BALL: inductance without the ball L [H]
@@ -115,80 +117,110 @@ def contact_rows(J, g0, gap_min, gap_max):
 
 
 # -- coil maps -----------------------------------------------------------------------------
+# The formulas take scalars only: numba counts references on every array passed to a call
+# (and on every StructRef field read), an atomic operation each, which made the right-hand
+# side ten times slower than its arithmetic. The per-coil constants sit in one table
+# ``PlantArrays.coil`` (rows below) and the model constants in ``PlantArrays.model``.
+G0, GAP_STOP, R_COIL, N_TURNS, INV_N, AREA, INV_AREA, INV_MU0_N, INV_MU0_AREA, G_IRON, \
+    SAT_GAP = range(11)                      # rows of PlantArrays.coil, each (nc,)
+MODEL, B_SAT, BALL_L, BALL_C, UNIDIRECTIONAL = range(5)  # entries of PlantArrays.model
+
+
 @njit
-def coil_current(pa, c, g, phi):
+def reluctance_current(phi, g, inv_area, g_iron, inv_mu0_n, b_sat, sat_gap):
     """
-    Current of coil ``c`` [A] at gap ``g`` [m] and flux ``phi`` [Wb].
+    Current [A] of a reluctance magnet (Ampere's law, Baloh et al. Sec. 2).
 
-    Reluctance model (Ampere's law, Baloh et al. Sec. 2): ``i = (2 g + g_iron) B / (mu0 N)``
-    with ``B = phi / A``; with ``b_sat`` the iron adds the MMF of ``saturation_mmf``.
-    Ball (Tandon et al. (3)): ``i = N phi / L(x)``.
+    ``i = (2 g + g_iron) B / (mu0 N)`` with ``B = phi / A`` [T], flux ``phi`` [Wb], gap ``g``
+    [m], plus the MMF of saturated iron with ``b_sat`` > 0 (``saturation_mmf``).
     """
-    if pa.coil_model == BALL:
-        return ball_current(pa, c, g, phi)
-    return reluctance_current(pa, c, g, phi)
-
-
-# The coil maps are small separate kernels: numba's IR inlining (inline='always') and one
-# function holding every model's branch both made the right-hand side ~10x slower.
-@njit
-def reluctance_current(pa, c, g, phi):
-    """Reluctance-model current [A]: ``(2 g + g_iron) B / (mu0 N)`` plus saturation."""
-    b = phi * pa.inv_area[c]
-    mmf = (2.0 * g + pa.g_iron[c]) * b
-    if pa.b_sat > 0.0:
-        mmf += saturation_mmf(pa, c, b)
-    return mmf * pa.inv_mu0_n[c]
+    b = phi * inv_area
+    mmf = (2.0 * g + g_iron) * b
+    if b_sat > 0.0:
+        mmf += saturation_mmf(b, b_sat, sat_gap)
+    return mmf * inv_mu0_n
 
 
 @njit
-def saturation_mmf(pa, c, b):
+def saturation_mmf(b, b_sat, sat_gap):
     """
     Extra MMF of saturated iron, as B times a length [T m] at flux density ``b`` [T].
 
     ``sat_gap w ln(1 + exp((|B| - B_sat) / w))`` (knee ``w = 0.05 B_sat``): nil below B_sat,
-    beyond it the saturated iron acts as the extra gap ``sat_gap`` (relative permeability
+    beyond it the saturated iron acts as the extra gap ``sat_gap`` [m] (relative permeability
     falling to 1), so the current needed for more flux rises steeply but finitely.
     """
-    w = 0.05 * pa.b_sat
-    excess = w * np.logaddexp(0.0, (abs(b) - pa.b_sat) / w)  # ~ max(|B| - B_sat, 0)
-    return pa.sat_gap[c] * np.sign(b) * excess
+    w = 0.05 * b_sat
+    return sat_gap * np.sign(b) * w * np.logaddexp(0.0, (abs(b) - b_sat) / w)
 
 
 @njit
-def ball_current(pa, c, g, phi):
-    """Ball current [A], ``i = N phi / (L + 2C/x)`` (Tandon et al. (3))."""
-    return pa.N[c] * phi / (pa.ball_l + 2.0 * pa.ball_c / g)
+def ball_inductance(x, ball_l, ball_c):
+    """``L(x) = L + 2 C / x`` [H] of the maglev ball at position ``x`` [m] (Tandon et al. (3))."""
+    return ball_l + 2.0 * ball_c / x
 
 
 @njit
-def coil_flux(pa, c, g, i):
+def current_of(coil, model, c, g, phi):
+    """Current of coil ``c`` [A] at gap ``g`` [m], flux ``phi`` [Wb] (ball: ``N phi / L(x)``)."""
+    if model[MODEL] == BALL:
+        return coil[N_TURNS, c] * phi / ball_inductance(g, model[BALL_L], model[BALL_C])
+    return reluctance_current(phi, g, coil[INV_AREA, c], coil[G_IRON, c], coil[INV_MU0_N, c],
+                              model[B_SAT], coil[SAT_GAP, c])
+
+
+@njit
+def flux_of(coil, model, c, g, i):
     """Flux of coil ``c`` [Wb] from gap [m] and current [A], unsaturated (Baloh et al. (24))."""
-    if pa.coil_model == BALL:
-        return (pa.ball_l + 2.0 * pa.ball_c / g) * i / pa.N[c]
-    return MU0 * pa.area[c] * pa.N[c] * i / (2.0 * g + pa.g_iron[c])
+    if model[MODEL] == BALL:
+        return ball_inductance(g, model[BALL_L], model[BALL_C]) * i * coil[INV_N, c]
+    return MU0 * coil[AREA, c] * coil[N_TURNS, c] * i / (2.0 * g + coil[G_IRON, c])
 
 
 @njit
-def coil_force(pa, c, g, phi):
+def force_of(coil, model, c, g, phi):
     """
     Attractive force of coil ``c`` [N] (>= 0: a magnet only pulls).
 
     Reluctance: ``F = phi^2 / (mu0 A)`` (Baloh et al. (5)); ball: ``F = C (i / x)^2``
     (Tandon et al. (2)).
     """
-    if pa.coil_model == BALL:
-        i = ball_current(pa, c, g, phi)
-        return pa.ball_c * (i / g) ** 2
-    return phi * phi * pa.inv_mu0_area[c]
+    if model[MODEL] == BALL:
+        i = current_of(coil, model, c, g, phi)
+        return model[BALL_C] * (i / g) ** 2
+    return phi * phi * coil[INV_MU0_AREA, c]
+
+
+@njit
+def inductance_of(coil, model, c, g):
+    """Small-signal inductance of coil ``c`` [H]: ``N^2 / R(g)`` or ``L + 2C/x``."""
+    if model[MODEL] == BALL:
+        return ball_inductance(g, model[BALL_L], model[BALL_C])
+    return MU0 * coil[AREA, c] * coil[N_TURNS, c] ** 2 / (2.0 * g + coil[G_IRON, c])
+
+
+@njit
+def coil_current(pa, c, g, phi):
+    """``current_of`` for the rig ``pa`` [A]."""
+    return current_of(pa.coil, pa.model, c, g, phi)
+
+
+@njit
+def coil_flux(pa, c, g, i):
+    """``flux_of`` for the rig ``pa`` [Wb]."""
+    return flux_of(pa.coil, pa.model, c, g, i)
+
+
+@njit
+def coil_force(pa, c, g, phi):
+    """``force_of`` for the rig ``pa`` [N]."""
+    return force_of(pa.coil, pa.model, c, g, phi)
 
 
 @njit
 def coil_inductance(pa, c, g):
-    """Small-signal inductance of coil ``c`` [H]: ``N^2 / R(g)`` or ``L + 2C/x``."""
-    if pa.coil_model == BALL:
-        return pa.ball_l + 2.0 * pa.ball_c / g
-    return MU0 * pa.area[c] * pa.N[c] ** 2 / (2.0 * g + pa.g_iron[c])
+    """``inductance_of`` for the rig ``pa`` [H]."""
+    return inductance_of(pa.coil, pa.model, c, g)
 
 
 @njit
@@ -243,13 +275,7 @@ def generalized_force(pa, forces, out):
 @njit
 def rhs(pa, speed, frozen, x, v, d, out, work):
     """
-    State derivative ``f(x, v, d)`` into ``out`` (nx,).
-
-    Mechanics ``M qdd = d + gravity + speed * gyro qd - J^T F``; Faraday's law per coil
-    ``N dphi/dt = v - R i`` (Baloh et al. (3)). The field is evaluated with the gap held at the
-    stop (an RK4 stage may pass it), and with a unidirectional amplifier with the flux clamped
-    at zero: its diodes block negative current, so a stage flux below zero carries neither
-    current nor force and the flux stops there.
+    State derivative ``f(x, v, d)`` into ``out`` (nx,) (``rhs_of`` for the rig ``pa``).
 
     Parameters
     ----------
@@ -268,34 +294,62 @@ def rhs(pa, speed, frozen, x, v, d, out, work):
         Scratch.
 
     """
+    rhs_of(pa.J, pa.Minv, pa.gravity, pa.gyro, pa.coil, pa.model, speed, frozen, x, v, d,
+           out, work)
+
+
+@inline
+def rhs_of(J, Minv, gravity, gyro, coil, model, speed, frozen, x, v, d, out, work):
+    """
+    State derivative from the rig's arrays passed one by one (``rhs`` takes them out of ``pa``).
+
+    Mechanics ``M qdd = d + gravity + speed * gyro qd - J^T F``; Faraday's law per coil
+    ``N dphi/dt = v - R i`` (Baloh et al. (3)). The field is evaluated with the gap held at the
+    stop (an RK4 stage may pass it), and with a unidirectional amplifier with the flux clamped
+    at zero: its diodes block negative current, so a stage flux below zero carries neither
+    current nor force and the flux stops there. The coil maps are written out per model here
+    (scalar calls only; see the note above ``reluctance_current``).
+    """
     nd = d.size
     nc = v.size
+    ball = model[MODEL] == BALL
+    one_way = model[UNIDIRECTIONAL] > 0.0
+    b_sat, ball_l, ball_c = model[B_SAT], model[BALL_L], model[BALL_C]
     for j in range(nd):
         out[j] = x[nd + j]
-        s = d[j] + pa.gravity[j]
+        s = d[j] + gravity[j]
         if speed != 0.0:
             for k in range(nd):
-                s += speed * pa.gyro[j, k] * x[nd + k]
+                s += speed * gyro[j, k] * x[nd + k]
         work[j] = s
     for c in range(nc):
-        g = max(gap(pa, c, x), pa.gap_stop[c])
-        phi = x[2 * nd + c]
-        if pa.unidirectional and phi < 0.0:
-            phi = 0.0
-        f = coil_force(pa, c, g, phi)
+        g = coil[G0, c]
         for j in range(nd):
-            work[j] -= pa.J[c, j] * f
+            g += J[c, j] * x[j]
+        g = max(g, coil[GAP_STOP, c])
+        phi = x[2 * nd + c]
+        if one_way and phi < 0.0:
+            phi = 0.0
+        if ball:
+            i = coil[N_TURNS, c] * phi / ball_inductance(g, ball_l, ball_c)  # Tandon (3)
+            f = ball_c * (i / g) ** 2                                        # Tandon (2)
+        else:
+            i = reluctance_current(phi, g, coil[INV_AREA, c], coil[G_IRON, c],
+                                   coil[INV_MU0_N, c], b_sat, coil[SAT_GAP, c])
+            f = phi * phi * coil[INV_MU0_AREA, c]                            # Baloh (5)
+        for j in range(nd):
+            work[j] -= J[c, j] * f
         if frozen:
             out[2 * nd + c] = 0.0
             continue
-        phid = (v[c] - pa.R[c] * coil_current(pa, c, g, phi)) * pa.inv_n[c]
-        if pa.unidirectional and phi <= 0.0 and phid < 0.0:
+        phid = (v[c] - coil[R_COIL, c] * i) * coil[INV_N, c]                 # Baloh (3)
+        if one_way and phi <= 0.0 and phid < 0.0:
             phid = 0.0
         out[2 * nd + c] = phid
     for j in range(nd):
         s = 0.0
         for k in range(nd):
-            s += pa.Minv[j, k] * work[k]
+            s += Minv[j, k] * work[k]
         out[nd + j] = s
 
 
@@ -429,31 +483,29 @@ def constrain(pa, x):
 
     """
     if pa.unidirectional:
-        clamp_flux(pa, x)
-    if pa.touchdown and in_contact(pa, x):
+        clamp_flux(x, pa.M.shape[0])
+    if pa.touchdown and in_contact(pa.contact_a, pa.contact_lim, x):
         touchdown(pa, x)
         return True
     return False
 
 
 @njit
-def clamp_flux(pa, x):
-    """A unidirectional amplifier's flux stops at zero."""
-    nd = pa.M.shape[0]
-    for c in range(pa.g0.size):
-        if x[2 * nd + c] < 0.0:
-            x[2 * nd + c] = 0.0
+def clamp_flux(x, nd):
+    """A unidirectional amplifier's flux stops at zero (``x`` of ``nd`` DOFs, in place)."""
+    for i in range(2 * nd, x.size):
+        if x[i] < 0.0:
+            x[i] = 0.0
 
 
 @njit
-def in_contact(pa, x):
-    """Whether any gap limit is violated (the common case, no contact, allocates nothing)."""
-    a = pa.contact_a
-    for i in range(a.shape[0]):
+def in_contact(contact_a, contact_lim, x):
+    """Whether any gap limit ``a . q >= lim`` is violated (no contact allocates nothing)."""
+    for i in range(contact_a.shape[0]):
         s = 0.0
-        for j in range(a.shape[1]):
-            s += a[i, j] * x[j]
-        if s < pa.contact_lim[i]:
+        for j in range(contact_a.shape[1]):
+            s += contact_a[i, j] * x[j]
+        if s < contact_lim[i]:
             return True
     return False
 
