@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .changes import Staged
-from .jit import njit
+from .jit import inline, njit
 from .laws import LAWS, LawError, make_law
 from .laws.base import NINFO, reference_array
 from .laws.kernels import law_compute, law_reset
@@ -39,7 +39,7 @@ class ControllerParams(ReferenceParams):
                                 'largest sane output; beyond it the fallback takes over')
 
 
-@njit
+@inline
 def _sane(out, limit):
     for c in range(out.size):
         if not np.isfinite(out[c]) or abs(out[c]) > limit:

@@ -2,7 +2,7 @@
 Flux estimators: coil flux from measured current and gap, optionally blended with Faraday's law.
 
 - ``algebraic``: ``phi = mu0 A N i / (2 g)`` generalized to each rig's reluctance
-  (Baloh et al. eq. (24); ``plants.kernels.coil_flux``). Sensor noise passes straight through.
+  (Baloh et al. eq. (24); ``plants.kernels.flux_of``). Sensor noise passes straight through.
 - ``blended``: a complementary filter. Between samples the flux is propagated with the coil
   voltage equation ``N dphi/dt = v - R i`` (Baloh et al. eq. (3)) using the voltage applied over
   the last sample, then pulled towards the algebraic value with crossover ``crossover``
@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .changes import Staged
-from .jit import njit
+from .jit import inline
 from .params import Params, param
-from .plants.kernels import coil_flux, coil_force
+from .plants.kernels import INV_N, R_COIL, flux_of, force_of
 from .signals import FluxEstimate
 
 
@@ -31,7 +31,7 @@ class EstimatorParams(Params):
                              'blended: crossover between Faraday integration and the map')
 
 
-@njit
+@inline
 def estimate(pa, blended, blend, dt, state, gaps, currents, v_applied, has_v, flux, force):
     """
     Estimate the fluxes [Wb] and forces [N] of one sensor sample into ``flux``, ``force``.
@@ -58,16 +58,17 @@ def estimate(pa, blended, blend, dt, state, gaps, currents, v_applied, has_v, fl
     """
     nc = gaps.size
     propagate = blended and has_v and state[2 * nc] > 0.0
+    coil, model = pa.coil, pa.model
     for c in range(nc):
-        phi_alg = coil_flux(pa, c, gaps[c], currents[c])
+        phi_alg = flux_of(coil, model, c, gaps[c], currents[c])
         if propagate:
             i_mid = 0.5 * (state[nc + c] + currents[c])
-            predicted = state[c] + dt * (v_applied[c] - pa.R[c] * i_mid) / pa.N[c]  # (3)
+            predicted = state[c] + dt * (v_applied[c] - coil[R_COIL, c] * i_mid) * coil[INV_N, c]
             phi = predicted + blend * (phi_alg - predicted)
         else:
             phi = phi_alg
         flux[c] = phi
-        force[c] = coil_force(pa, c, gaps[c], phi)
+        force[c] = force_of(coil, model, c, gaps[c], phi)
         state[c] = phi
         state[nc + c] = currents[c]
     state[2 * nc] = 1.0

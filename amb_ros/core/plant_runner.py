@@ -14,25 +14,32 @@ import numpy as np
 
 from .changes import Staged
 from .integrator import WORK_ROWS, chopper_segments, work_buffer, zoh_step
-from .jit import njit
+from .jit import inline
 from .params import ParameterError
 from .plants.base import MU0, PlantParams
-from .plants.kernels import coil_force, gap, generalized_force
+from .plants.kernels import G0, GAP_STOP, force_of
 from .sensors import SensorModel
 
 AMPLIFIERS = ('linear', 'chopper', 'ideal_force')  # codes 0, 1, 2 of the kernels
 
 
-@njit
+@inline
 def plant_outputs(pa, x, force, q_force):
     """Truth of state ``x``: coil forces [N] (nc,) and net magnetic generalized force (nd,)."""
     nd = q_force.size
+    J, coil, model = pa.J, pa.coil, pa.model
+    for j in range(nd):
+        q_force[j] = 0.0
     for c in range(force.size):
-        force[c] = coil_force(pa, c, max(gap(pa, c, x), pa.gap_stop[c]), x[2 * nd + c])
-    generalized_force(pa, force, q_force)
+        g = coil[G0, c]
+        for j in range(nd):
+            g += J[c, j] * x[j]
+        force[c] = force_of(coil, model, c, max(g, coil[GAP_STOP, c]), x[2 * nd + c])
+        for j in range(nd):
+            q_force[j] -= J[c, j] * force[c]  # -J^T F
 
 
-@njit
+@inline
 def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, steps, volts,
             fractions, work):
     """

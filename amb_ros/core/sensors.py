@@ -2,12 +2,12 @@
 
 import numpy as np
 
-from .jit import njit
-from .plants.kernels import coil_current, gap, gap_rate
+from .jit import inline
+from .plants.kernels import G0, current_of
 from .signals import Measurement
 
 
-@njit
+@inline
 def measure(pa, x, injection, noise, errors, gaps, rates, currents):
     """
     Sample the sensors of state ``x`` into ``gaps`` [m], ``rates`` [m/s], ``currents`` [A].
@@ -30,13 +30,17 @@ def measure(pa, x, injection, noise, errors, gaps, rates, currents):
     nd = injection.size
     noisy = errors[0] > 0.0 or errors[1] > 0.0 or errors[2] > 0.0
     nc = gaps.size
+    J, coil, model = pa.J, pa.coil, pa.model  # read once (each field read is counted)
     for c in range(nc):
-        g_true = gap(pa, c, x)
-        g = g_true
+        g_true = coil[G0, c]
+        r = 0.0
+        inj = 0.0
         for j in range(nd):
-            g += pa.J[c, j] * injection[j]
-        r = gap_rate(pa, c, x[nd:2 * nd])
-        i = coil_current(pa, c, g_true, x[2 * nd + c])
+            g_true += J[c, j] * x[j]
+            r += J[c, j] * x[nd + j]
+            inj += J[c, j] * injection[j]
+        g = g_true + inj
+        i = current_of(coil, model, c, g_true, x[2 * nd + c])
         if noisy:
             g += errors[0] * noise[c]
             r += errors[1] * noise[nc + c]

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import Law, LawError, chain_coefficients, pack, reference_array
-from ..jit import njit
+from ..jit import inline, njit
 from ..params import Params, param
 from ..plants.kernels import dof_rates, dofs_from_gaps
 
@@ -145,7 +145,7 @@ class FluxProduct(_BeamLinearization):
 
 
 # -- kernels -------------------------------------------------------------------------------
-@njit
+@inline
 def beam_chain(pa, p, gaps, rates, phi, ref, h2):
     """
     States and inputs of the linear chains (22) of Baloh et al.

@@ -241,7 +241,7 @@ def gap_rate(pa, c, qd):
     return r
 
 
-@njit
+@inline
 def dofs_from_gaps(pa, gaps, out):
     """Least-squares DOF positions from gaps, ``J^+ (g - g0)``, into ``out`` (nd,)."""
     for j in range(out.size):
@@ -251,7 +251,7 @@ def dofs_from_gaps(pa, gaps, out):
         out[j] = s
 
 
-@njit
+@inline
 def dof_rates(pa, rates, out):
     """DOF velocities from gap rates, ``J^+ gdot``, into ``out`` (nd,)."""
     for j in range(out.size):
@@ -261,7 +261,7 @@ def dof_rates(pa, rates, out):
         out[j] = s
 
 
-@njit
+@inline
 def generalized_force(pa, forces, out):
     """Generalized magnetic force ``-J^T F`` [N or N m] into ``out`` (nd,)."""
     for j in range(out.size):
