@@ -33,6 +33,9 @@ PAPER = ['baloh_beam_sum_sine', 'baloh_beam_product_sine', 'queiroz_disk_backste
          'tsiotras_zero_bias_sontag', 'tandon_ball_fl_step']
 
 
+REPEATS = 3  # timings are the best of this many runs
+
+
 def _timed(func, *args):
     start = time.perf_counter()
     out = func(*args)
@@ -66,7 +69,7 @@ def bare_plant_rtf(scenario, duration):
             x.copy(), np.asarray(v, dtype=float), np.zeros(runner.plant.ndof), runner.dt,
             runner.steps, runner.volts, runner.fractions, runner.work)
     _bare_loop(*args, 10)
-    _, elapsed = _timed(_bare_loop, *args, n)
+    elapsed = min(_timed(_bare_loop, *args, n)[1] for _ in range(REPEATS))
     return n * runner.dt / elapsed
 
 
@@ -79,8 +82,11 @@ def bench_sim(duration):
     with tempfile.TemporaryDirectory() as tmp:
         for name in PAPER:
             simulate(Scenario.load(name), 0.01)  # compile (or load the cache) first
-            rec, t_sim = _timed(simulate, Scenario.load(name), duration)
-            _, t_bag = _timed(write_recording, rec, Path(tmp) / name)
+            t_sim = t_bag = float('inf')
+            for k in range(REPEATS):  # best of a few: the machine is shared
+                rec, t = _timed(simulate, Scenario.load(name), duration)
+                t_sim = min(t_sim, t)
+                t_bag = min(t_bag, _timed(write_recording, rec, Path(tmp) / f'{name}_{k}')[1])
             simulated = len(rec['stamp_ns']) / rec.rate_hz
             no_bag, bag = simulated / t_sim, simulated / (t_sim + t_bag)
             bare = bare_plant_rtf(Scenario.load(name), duration)
