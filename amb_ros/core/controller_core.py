@@ -60,7 +60,9 @@ def control(pa, kinds, p_all, p_off, s_all, s_off, active, reset_active, t, dt, 
     kinds : ndarray of int64, shape (nslots,)
         Law kind of each slot (0 chosen law, 1 fallback, 2.. shadows).
     p_all, s_all : ndarray
-        Packed constants and states of every slot, ``p_off``/``s_off`` (nslots + 1,) apart.
+        Packed constants and states of every slot.
+    p_off, s_off : ndarray of int64, shape (nslots + 1,)
+        Where each slot's constants and state start in ``p_all`` and ``s_all``.
     active : int
         Slot driving the coils.
     reset_active : bool
@@ -169,7 +171,7 @@ class ControllerCore(Staged):
 
     @property
     def law(self):
-        """The law driving the coils."""
+        """Return the law driving the coils."""
         return self.slots[self.active]
 
     @property

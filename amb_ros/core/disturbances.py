@@ -124,7 +124,7 @@ class DisturbanceGenerator(Staged):
 
     def _noise(self, count):
         """
-        The next ``count`` samples of the filtered noise, unit rms.
+        Draw the next ``count`` samples of the filtered noise, unit rms.
 
         A first-order low-pass of unit white noise (``scipy.signal.lfilter`` carrying its
         state, so a stretch drawn at once equals the same samples drawn one by one).

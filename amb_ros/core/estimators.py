@@ -54,6 +54,8 @@ def estimate(pa, blended, blend, dt, state, gaps, currents, v_applied, has_v, fl
         Mean coil voltage applied from sample k-1 to k [V].
     has_v : bool
         Whether ``v_applied`` is known (not before the first answer).
+    flux, force : ndarray, shape (nc,)
+        Outputs: estimated fluxes [Wb] and magnet forces [N].
 
     """
     nc = gaps.size

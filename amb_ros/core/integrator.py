@@ -56,7 +56,7 @@ def rk4_step(J, Minv, gravity, gyro, coil, model, speed, frozen, x, v, d, h, k1,
 
 @inline
 def _crossed(x0, x1, nd):
-    """True when a coil's flux is positive in ``x0`` and negative in ``x1``."""
+    """Tell whether a coil's flux is positive in ``x0`` and negative in ``x1``."""
     for c in range(x0.size - 2 * nd):
         if x0[2 * nd + c] > 0.0 and x1[2 * nd + c] < 0.0:
             return True
@@ -79,11 +79,13 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work):
     Parameters
     ----------
     pa : PlantArrays
+        The rig.
     speed : float
         Rotor speed [rad/s].
     frozen : bool
         Ideal-force actuator (fluxes held).
     x : ndarray, shape (nx,)
+        State, advanced in place.
     volts : ndarray, shape (nseg, nc)
         Voltages of each segment [V], in time order.
     fractions : ndarray, shape (nseg,)

@@ -48,6 +48,7 @@ def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, step
     Parameters
     ----------
     pa : PlantArrays
+        The rig.
     speed : float
         Rotor speed [rad/s].
     amplifier : int
@@ -58,6 +59,7 @@ def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, step
     delay : bool
         Computation delay: apply the command of the previous sample (``pending``, swapped).
     x : ndarray, shape (nx,)
+        State, advanced in place.
     command : ndarray, shape (nc,)
         Commanded voltages [V] (forces [N] for the ideal actuator).
     pending : ndarray, shape (nc,)

@@ -1,6 +1,8 @@
 """
-One recording type for everything the loop produced: ``amb sim`` fills it, the bag reader
-returns it, and the writer, the metrics, the plots and the tests read it.
+One recording type for everything the loop produced.
+
+``amb sim`` fills it, the bag reader returns it, and the writer, the metrics, the plots and
+the tests read it.
 
 A ``Recording`` holds one ``JointSeries`` per JointState topic (arrays over the samples, laid
 out as the topic's messages are: ``bag.topics.JOINT_LAYOUT`` says which quantity sits in
@@ -57,6 +59,8 @@ class JointSeries:
             Samples.
         fields : tuple of bool
             Which of position, velocity, effort the topic carries.
+        frame_id : str
+            ``header.frame_id`` of the topic (the model).
 
         """
         width = len(names)
@@ -107,8 +111,10 @@ class Recording:
 
     def __getitem__(self, quantity):
         """
-        A quantity by name: ``stamp_ns``, ``wrench``, a per-sample flag, or one of the
-        quantities of ``JOINT_LAYOUT`` (``gaps``, ``voltage``, ``q``, ``flux``, ...).
+        Look a quantity up by name.
+
+        ``stamp_ns``, ``wrench``, a per-sample flag, or one of the quantities of
+        ``JOINT_LAYOUT`` (``gaps``, ``voltage``, ``q``, ``flux``, ...).
         """
         if quantity in self.samples:
             return self.samples[quantity]
@@ -126,7 +132,7 @@ class Recording:
 
     @property
     def plant(self):
-        """The rig of the run, from the custom data (``model`` and ``rig`` overrides)."""
+        """Build the rig of the run from the custom data (``model``, ``rig`` overrides)."""
         from .plants import make_plant
         return make_plant(self.custom['model'], self.custom.get('rig') or {})
 

@@ -67,7 +67,7 @@ class ReferenceGenerator:
 
     def table(self, times):
         """
-        The reference at sample times ``times`` [s], shape (n, 4, ndof).
+        Tabulate the reference at sample times ``times`` [s], shape (n, 4, ndof).
 
         Rows per sample: position [m or rad], velocity, acceleration, jerk.
         """

@@ -15,6 +15,7 @@ def measure(pa, x, injection, noise, errors, gaps, rates, currents):
     Parameters
     ----------
     pa : PlantArrays
+        The rig.
     x : ndarray, shape (nx,)
         True state.
     injection : ndarray, shape (nd,)
@@ -25,6 +26,8 @@ def measure(pa, x, injection, noise, errors, gaps, rates, currents):
     errors : ndarray, shape (5,)
         rms noise of gap [m], rate [m/s], current [A]; gap and current resolution [m], [A]
         (0 = none).
+    gaps, rates, currents : ndarray, shape (nc,)
+        Outputs: measured gaps [m], gap rates [m/s] and currents [A].
 
     """
     nd = injection.size
@@ -80,7 +83,7 @@ class SensorModel:
 
     def draws(self, count):
         """
-        Unit normal draws of ``count`` samples, shape (count, 3 nc) (zeros without noise).
+        Draw unit normals for ``count`` samples, shape (count, 3 nc) (zeros without noise).
 
         The stream is the same whether drawn sample by sample or for a stretch at once.
         """

@@ -230,7 +230,7 @@ class _Record:
         self.nc = nc
 
     def trace(self, ctl):
-        """The kernel's view of the arrays (shadows of this stretch's slots)."""
+        """Return the kernel's view of the arrays (shadows of this stretch's slots)."""
         j = self.joints
         s, f, v = j[T.SENSORS], j[T.FLUX], j[T.VOLTAGE]
         rotor, coils = j[T.TRUTH_ROTOR], j[T.TRUTH_COILS]

@@ -329,7 +329,7 @@ def make_executor():
     return EventsExecutor()
 
 
-def run_node(factory, args=None):
+def run_node(factory, args=None, kernels=False):
     """
     Spin a node with the Jazzy ``main()`` idiom and a finite timeout (EventsExecutor trap).
 
@@ -339,6 +339,8 @@ def run_node(factory, args=None):
         Builds the node (after ``rclpy.init``).
     args : list of str, optional
         Command-line arguments (``--ros-args ...``).
+    kernels : bool
+        Load the core's compiled kernels before joining the graph (the loop nodes).
 
     Returns
     -------
@@ -346,6 +348,9 @@ def run_node(factory, args=None):
         Exit code: 0, or 1 when the node stopped on an error it reported.
 
     """
+    if kernels:
+        from ..core.warmup import compile_kernels
+        compile_kernels(stretch=False)
     rclpy.init(args=args)
     node = None
     code = 0

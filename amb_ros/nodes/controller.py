@@ -159,7 +159,7 @@ class ControllerNode(Node):
 
 def main(args=None):
     """Run the controller node."""
-    return run_node(ControllerNode, args)
+    return run_node(ControllerNode, args, kernels=True)
 
 
 if __name__ == '__main__':

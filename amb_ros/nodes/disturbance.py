@@ -103,7 +103,7 @@ class DisturbanceNode(Node):
 
 def main(args=None):
     """Run the disturbance node."""
-    return run_node(DisturbanceNode, args)
+    return run_node(DisturbanceNode, args, kernels=True)
 
 
 if __name__ == '__main__':

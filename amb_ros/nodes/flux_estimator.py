@@ -103,7 +103,7 @@ class FluxEstimatorNode(Node):
 
 def main(args=None):
     """Run the flux estimator node."""
-    return run_node(FluxEstimatorNode, args)
+    return run_node(FluxEstimatorNode, args, kernels=True)
 
 
 if __name__ == '__main__':

@@ -295,7 +295,7 @@ class PlantNode(Node):
 
 def main(args=None):
     """Run the plant node."""
-    return run_node(PlantNode, args)
+    return run_node(PlantNode, args, kernels=True)
 
 
 if __name__ == '__main__':

@@ -44,7 +44,7 @@ def _timed(func, *args):
 
 @njit
 def _bare_loop(pa, speed, amplifier, v_max, x, v, d, dt, steps, volts, fractions, work, n):
-    """The limit of ``amb sim``: the plant's compiled steps alone, holding ``v``."""
+    """Run the limit of ``amb sim``: the plant's compiled steps alone, holding ``v``."""
     pending = np.zeros(v.size)
     for _ in range(n):
         advance(pa, speed, amplifier, v_max, False, x, v, pending, d, dt, steps, volts,

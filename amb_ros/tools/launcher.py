@@ -124,6 +124,8 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
         Folder of the node logs (default: a new temporary folder).
 
     """
+    from ..core.warmup import compile_kernels
+    compile_kernels(stretch=False)  # the nodes then load the cache instead of compiling
     env = isolated_env(domain)
     params = params_file(scenario, timing, duration, bag, storage)
     processes = {}

@@ -118,7 +118,7 @@ class Pid(Law):
 
 @njit
 def _pid_views(p, nd, nc):
-    """Views of the packed PID constants (see ``Pid.pack``)."""
+    """Slice the packed PID constants into views (see ``Pid.pack``)."""
     npairs, nsingle = int(p[4]), int(p[5])
     o = 6
     kp, kd, ki = p[o:o + nd], p[o + nd:o + 2 * nd], p[o + 2 * nd:o + 3 * nd]

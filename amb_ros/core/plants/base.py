@@ -216,7 +216,7 @@ class Plant:
 
     def wrench_map(self):
         """
-        The linear map of ``wrench_to_generalized``, shape (ndof, 6).
+        Return the linear map of ``wrench_to_generalized``, shape (ndof, 6).
 
         Columns: force x, y, z [N], torque x, y, z [N m]; for a table of wrenches at once.
         """

@@ -88,7 +88,7 @@ else:
 
 def contact_rows(J, g0, gap_min, gap_max):
     """
-    Unique backup-bearing constraints ``a . q >= lim`` of the gap limits.
+    Return the unique backup-bearing constraints ``a . q >= lim`` of the gap limits.
 
     Each coil gives ``g >= gap_min`` and ``g <= gap_max``; the upper limit of a coil is often
     the lower limit of the opposite one (same row, same limit), so duplicates are dropped to
@@ -129,7 +129,7 @@ MODEL, B_SAT, BALL_L, BALL_C, UNIDIRECTIONAL = range(5)  # entries of PlantArray
 @njit
 def reluctance_current(phi, g, inv_area, g_iron, inv_mu0_n, b_sat, sat_gap):
     """
-    Current [A] of a reluctance magnet (Ampere's law, Baloh et al. Sec. 2).
+    Return the current [A] of a reluctance magnet (Ampere's law, Baloh et al. Sec. 2).
 
     ``i = (2 g + g_iron) B / (mu0 N)`` with ``B = phi / A`` [T], flux ``phi`` [Wb], gap ``g``
     [m], plus the MMF of saturated iron with ``b_sat`` > 0 (``saturation_mmf``).
@@ -162,7 +162,7 @@ def ball_inductance(x, ball_l, ball_c):
 
 @njit
 def current_of(coil, model, c, g, phi):
-    """Current of coil ``c`` [A] at gap ``g`` [m], flux ``phi`` [Wb] (ball: ``N phi / L(x)``)."""
+    """Return the current of coil ``c`` [A] at gap ``g`` [m], flux ``phi`` [Wb]."""
     if model[MODEL] == BALL:
         return coil[N_TURNS, c] * phi / ball_inductance(g, model[BALL_L], model[BALL_C])
     return reluctance_current(phi, g, coil[INV_AREA, c], coil[G_IRON, c], coil[INV_MU0_N, c],
@@ -280,16 +280,19 @@ def rhs(pa, speed, frozen, x, v, d, out, work):
     Parameters
     ----------
     pa : PlantArrays
+        The rig.
     speed : float
         Rotor speed [rad/s] (operating point).
     frozen : bool
         Ideal-force actuator: the fluxes (hence forces) are held.
     x : ndarray, shape (nx,)
+        State.
     v : ndarray, shape (nc,)
         Coil voltages [V].
     d : ndarray, shape (nd,)
         Generalized disturbance [N or N m].
     out : ndarray, shape (nx,)
+        The derivative.
     work : ndarray, shape (>= nd,)
         Scratch.
 
@@ -492,7 +495,7 @@ def constrain(pa, x):
 
 @njit
 def clamp_flux(x, nd):
-    """A unidirectional amplifier's flux stops at zero (``x`` of ``nd`` DOFs, in place)."""
+    """Stop a unidirectional amplifier's flux at zero (``x`` of ``nd`` DOFs, in place)."""
     for i in range(2 * nd, x.size):
         if x[i] < 0.0:
             x[i] = 0.0
@@ -512,7 +515,7 @@ def in_contact(contact_a, contact_lim, x):
 
 @njit
 def touchdown(pa, x):
-    """The impact of ``constrain`` in place on ``x``: projection, then the contact impulse."""
+    """Apply the impact of ``constrain`` in place on ``x``: projection, then the impulse."""
     nd = pa.M.shape[0]
     a = pa.contact_a
     ncon = a.shape[0]
