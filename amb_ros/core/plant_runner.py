@@ -16,8 +16,8 @@ from .changes import Staged
 from .integrator import WORK_ROWS, chopper_segments, work_buffer, zoh_step
 from .jit import inline
 from .params import ParameterError
-from .plants.base import MU0, PlantParams
-from .plants.kernels import G0, GAP_STOP, force_of
+from .plants.base import PlantParams
+from .plants.kernels import G0, GAP_STOP, INV_MU0_AREA, force_of
 from .sensors import SensorModel
 
 AMPLIFIERS = ('linear', 'chopper', 'ideal_force')  # codes 0, 1, 2 of the kernels
@@ -93,8 +93,9 @@ def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, step
     saturated = False
     frozen = amplifier == 2
     if frozen:
-        for c in range(nc):
-            x[2 * nd + c] = np.sqrt(max(applied[c], 0.0) * MU0 * pa.area[c])
+        coil = pa.coil
+        for c in range(nc):  # the flux that gives the force: F = phi^2 / (mu0 A), Baloh (5)
+            x[2 * nd + c] = np.sqrt(max(applied[c], 0.0) / coil[INV_MU0_AREA, c])
         volts[0, :] = 0.0
         fractions[0] = 1.0
         fractions[1:] = 0.0

@@ -117,14 +117,7 @@ class Plant:
             g0=f(self.g0, dtype=float), M=f(self.M, dtype=float), Minv=f(self.Minv),
             gravity=f(self.gravity, dtype=float),
             gyro=f(self.gyroscopic_matrix(), dtype=float), R=f(self.R, dtype=float),
-            N=f(self.N, dtype=float), area=f(self.area, dtype=float),
-            inv_area=1.0 / f(self.area, dtype=float), inv_n=1.0 / f(self.N, dtype=float),
-            inv_mu0_n=1.0 / (MU0 * f(self.N, dtype=float)),
-            inv_mu0_area=1.0 / (MU0 * f(self.area, dtype=float)),
-            g_iron=f(self.g_iron, dtype=float), gap_stop=f(self.gap_stop, dtype=float),
-            sat_gap=f(self.sat_gap, dtype=float), contact_a=a, contact_lim=lim,
-            coil_model=int(self.COIL_MODEL), b_sat=self.b_sat, ball_l=float(ball[0]),
-            ball_c=float(ball[1]), unidirectional=bool(self.options.unidirectional),
+            contact_a=a, contact_lim=lim, unidirectional=bool(self.options.unidirectional),
             touchdown=bool(self.options.touchdown),
             restitution=float(self.options.restitution))
 

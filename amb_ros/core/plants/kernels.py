@@ -31,23 +31,10 @@ _FIELDS = (
     'gravity',      # (nd,) weight as a generalized force [N or N m]
     'gyro',         # (nd, nd) gyroscopic matrix per unit rotor speed [kg m^2]
     'R',            # (nc,) coil resistances [Ohm]
-    'N',            # (nc,) turns
-    'area',         # (nc,) pole areas [m^2]
-    'inv_area',     # (nc,) 1 / A [1/m^2]  (reciprocals: a division costs ~20 cycles)
-    'inv_n',        # (nc,) 1 / N
-    'inv_mu0_n',    # (nc,) 1 / (mu0 N) [A/(T m)]
-    'inv_mu0_area',  # (nc,) 1 / (mu0 A) [N/Wb^2]
-    'g_iron',       # (nc,) iron path as an equivalent gap [m]
-    'gap_stop',     # (nc,) smallest reachable gap [m]
-    'sat_gap',      # (nc,) saturated iron as an extra gap [m]
     'contact_a',    # (ncon, nd) backup-bearing constraints a.q >= lim (unique rows)
     'contact_lim',  # (ncon,) [m]
     'coil',         # (11, nc) the per-coil rows G0 ... SAT_GAP below, one table for the maps
     'model',        # (5,) MODEL, B_SAT, BALL_L, BALL_C, UNIDIRECTIONAL as floats
-    'coil_model',   # RELUCTANCE or BALL
-    'b_sat',        # core saturation flux density [T] (0 = linear iron)
-    'ball_l',       # BALL: inductance without the ball L [H]
-    'ball_c',       # BALL: force constant C [N m^2/A^2]
     'unidirectional',  # amplifier passes no negative current (flux stays >= 0)
     'touchdown',    # the backup bearing stops the rotor
     'restitution',  # coefficient of restitution of a touchdown (0 = plastic)
