@@ -153,7 +153,11 @@ class ControllerCore(Staged):
         x_eq, _ = plant.equilibrium()
         self.reference = ReferenceGenerator(params, plant.ndof, x_eq[:plant.ndof])
         self.params = params
-        self.slots = [self.build(params.law), self.build(params.fallback_law)]
+        chosen = self.build(params.law)
+        # The same law as the fallback is designed once: the fallback gets its own state.
+        fallback = (chosen.clone() if params.fallback_law == params.law
+                    else self.build(params.fallback_law))
+        self.slots = [chosen, fallback]
         self.slots += [self.build(name) for name in params.shadow_laws]
         self.active = ACTIVE
         self.reset_active = False

@@ -7,6 +7,7 @@ No physics or control math lives here or in any node; they gather, call the core
 """
 
 import os
+import sys
 import time
 
 import numpy as np
@@ -373,4 +374,10 @@ def run_node(factory, args=None, kernels=False):
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
+    if kernels:
+        # Everything is closed; skip the interpreter's teardown of the compiled kernels
+        # (0.3-0.6 s), so a loop node still exits well within a second of SIGINT/SIGTERM.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
     return code

@@ -21,6 +21,8 @@ rates [m/s] and currents [A] and the estimated fluxes [Wb] (nc,), the reference 
 controller node (one call per sample) and in ``amb sim``'s compiled loop.
 """
 
+import copy
+
 import numpy as np
 
 from ..params import ParameterError, Params
@@ -100,6 +102,13 @@ class Law:
 
     def design(self):
         """Compute the law's constants from gains and plant into ``self.params`` (override)."""
+
+    def clone(self):
+        """Return the same configured law with its own constants and state arrays."""
+        twin = copy.copy(self)
+        twin.params = self.params.copy()
+        twin.state = self.state.copy()
+        return twin
 
     def operating_point(self, speed):
         """Follow a new rotor speed [rad/s] (speed-dependent designs override)."""

@@ -94,7 +94,7 @@ def contact_rows(J, g0, gap_min, gap_max):
             scale = np.abs(a).max()
             if scale == 0.0:
                 continue
-            if any(np.allclose(a, r, atol=1e-12 * scale) and abs(lim - m) <= 1e-12
+            if any(abs(lim - m) <= 1e-12 and np.abs(a - r).max() <= 1e-12 * scale
                    for r, m in zip(rows, lims)):
                 continue
             rows.append(np.asarray(a, dtype=float))
