@@ -69,10 +69,18 @@ def test_realtime_500hz_levitates_loses_nothing_and_survives_a_controller_kill(t
     period = int(1e9 / 500)
     assert np.all(np.diff(sensors.stamp_ns) == period)  # zero messages lost
     theta = data.joint('truth/rotor').position[:, 0]
+    # The outage as the bag shows it (the recorder may have matched the plant some samples
+    # after its start, so the plant's sample counts are not bag indices): the longest gap
+    # between two voltages.
+    voltage = data.joint('voltage').stamp_ns
+    gap = int(np.argmax(np.diff(voltage)))
+    killed = int(np.searchsorted(sensors.stamp_ns, voltage[gap]))
+    back = int(np.searchsorted(sensors.stamp_ns, voltage[gap + 1]))
+    assert back - killed >= (restarted_at - killed_at) // 2  # that gap is the outage
     levitated = 1e-3  # an eighth of the 8 mrad clearance: well clear of the backup bearing
-    before = theta[killed_at - 400:killed_at - 100]             # diagnostics lag <= 1 s
+    before = theta[killed - 300:killed]
     assert np.all(np.abs(before) < levitated)                   # levitated before the kill
-    currents = data.joint('sensors').effort[killed_at:restarted_at + 500]
+    currents = data.joint('sensors').effort[killed:back]
     assert np.min(np.max(np.abs(currents), axis=1)) < 0.02       # safe action: coils off
     assert np.all(np.abs(theta[-250:]) < levitated)             # and was lifted again
     # The stale fraction depends on the machine's load: amb bench reports it, a test does not.
