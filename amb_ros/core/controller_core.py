@@ -47,7 +47,7 @@ def _sane(out, limit):
     return True
 
 
-@njit
+@inline
 def control(pa, kinds, p_all, p_off, s_all, s_off, active, reset_active, t, dt, gaps, rates,
             currents, flux, ref, limit, out, info, shadow_out):
     """

@@ -71,7 +71,7 @@ def work_buffer(nx, ncoil):
     return np.zeros((WORK_ROWS, max(nx, ncoil)))
 
 
-@njit
+@inline
 def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work):
     """
     Integrate ``x`` in place over one sample of ``dt`` [s] with the inputs held.

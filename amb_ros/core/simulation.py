@@ -271,11 +271,8 @@ class _Record:
             self.joints[T.SHADOW_PREFIX + law] = JointSeries(
                 list(loop.plant.COILS), stamps[kept], stamps[kept], np.zeros((kept.sum(), 0)),
                 np.zeros((kept.sum(), 0)), rows[kept], loop.plant.NAME)
-        changes, last = [], None
-        for k, law in enumerate(self.driver.tolist()):
-            if law != last:
-                changes.append((int(stamps[k]), law))
-                last = law
+        first = np.flatnonzero(np.r_[True, self.driver[1:] != self.driver[:-1]]) if n else []
+        changes = [(int(stamps[k]), self.driver[k]) for k in first]  # the driving law's changes
         custom = {'model': loop.model, 'scenario': loop.scenario.name,
                   'rate_hz': loop.rate_hz, 'law_output': loop.controller.law.OUTPUT,
                   'source': 'amb sim', 'rig': loop.scenario.rig('plant')}
