@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .changes import Staged
-from .jit import inline, njit
+from .jit import inline
 from .laws import LAWS, LawError, make_law
 from .laws.base import NINFO, reference_array
 from .laws.kernels import law_compute, law_reset
