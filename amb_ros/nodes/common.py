@@ -14,7 +14,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType)
+                                ParameterType, SetParametersResult)
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -182,6 +182,34 @@ def accept_sensors(node, msg):
 def group_changes(params, prefix):
     """Split ``rclpy.Parameter`` changes of ``prefix.name`` into a plain dict."""
     return {p.name[len(prefix):]: _plain(p.value) for p in params if p.name.startswith(prefix)}
+
+
+def stage_changes(node, prepare, commit):
+    """
+    Map a node's parameter sets onto a core's prepare and commit.
+
+    The on-set callback calls ``prepare(changes)`` (a dict of the changed names; it returns the
+    prepared change or raises ParameterError with the reason, which refuses the set); the
+    post-set callback, which rclpy calls only once the set has succeeded, passes that change to
+    ``commit`` (the pre/on/post split of ros2/demos ``set_parameters_callback.py``). The core
+    applies a committed change at the top of its next sample.
+    """
+    prepared = []
+
+    def on_set(params):
+        try:
+            prepared[:] = [prepare(group_changes(params, ''))]
+        except ParameterError as err:
+            prepared.clear()
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def post_set(params):
+        while prepared:
+            commit(prepared.pop())
+
+    node.add_on_set_parameters_callback(on_set)
+    node.add_post_set_parameters_callback(post_set)
 
 
 def _plain(value):

@@ -10,17 +10,15 @@ reason if that fails, and swapped in at the next sample with a bumpless reset.
 """
 
 import numpy as np
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from .common import (INPUT_QOS, LATCHED_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter,
-                     accept_sensors, declare_params, declare_rig, declare_structural,
-                     group_changes, joint_state, read_joint, run_node, stamp_ns)
+                     accept_sensors, declare_params, declare_rig, declare_structural, joint_state,
+                     read_joint, run_node, stage_changes, stamp_ns)
 from ..core.controller_core import ControllerCore, ControllerParams
-from ..core.laws import LAWS, LawError, laws_for
-from ..core.params import ParameterError
+from ..core.laws import LAWS, laws_for
 from ..core.signals import FluxEstimate, Measurement
 from ..core.simulation import state_names
 
@@ -52,19 +50,9 @@ class ControllerNode(Node):
         self.pub_shadow = {}
         self.create_subscription(JointState, 'sensors', self.on_sensors, INPUT_QOS)
         self.create_subscription(JointState, 'flux', self.on_flux, INPUT_QOS)
-        self.add_on_set_parameters_callback(self.on_set)
+        stage_changes(self, self.core.prepare, self.core.commit)
         Diagnostics(self, self.status)
         self.announce()
-
-    # -- parameters ------------------------------------------------------------------------
-    def on_set(self, params):
-        """Prepare the change in the core (laws built first); commit once the set succeeds."""
-        try:
-            change = self.core.prepare(group_changes(params, ''))
-        except (LawError, ParameterError) as err:
-            return SetParametersResult(successful=False, reason=str(err))
-        self.core.commit(change)  # applied at the top of the next sample
-        return SetParametersResult(successful=True)
 
     # -- inputs ----------------------------------------------------------------------------
     def needs_flux(self):

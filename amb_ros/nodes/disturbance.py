@@ -10,15 +10,14 @@ from the first tick.
 """
 
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .common import (INPUT_QOS, LOOP_QOS, Diagnostics, declare_params, declare_structural,
-                     group_changes, joint_state, run_node, set_stamp)
+                     joint_state, run_node, set_stamp, stage_changes)
 from ..core.disturbances import DisturbanceGenerator, DisturbanceParams
-from ..core.params import ParameterError, lookup
+from ..core.params import lookup
 from ..core.plants import PLANTS
 
 
@@ -38,20 +37,12 @@ class DisturbanceNode(Node):
         self.start_ns = None
         self.pub_wrench = self.create_publisher(WrenchStamped, 'disturbance', LOOP_QOS)
         self.pub_injection = self.create_publisher(JointState, 'sensor_injection', LOOP_QOS)
-        self.add_on_set_parameters_callback(self.on_set)
+        stage_changes(self, self.generator.prepare, self.generator.commit)
         Diagnostics(self, self.status)
         if self.timing == 'lockstep':
             self.create_subscription(Clock, '/clock', self.on_clock, INPUT_QOS)
         else:
             self.create_timer(self.period_ns * 1e-9, self.on_timer)
-
-    def on_set(self, params):
-        try:
-            change = self.generator.prepare(group_changes(params, ''))
-        except ParameterError as err:
-            return SetParametersResult(successful=False, reason=str(err))
-        self.generator.commit(change)  # applied at the next sample the node publishes
-        return SetParametersResult(successful=True)
 
     def on_clock(self, msg):
         """

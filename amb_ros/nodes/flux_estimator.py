@@ -5,15 +5,13 @@ It propagates with the voltage of the previous sample; in lockstep it holds sens
 until the voltage stamped k-1 has arrived, so the result does not depend on message order.
 """
 
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from .common import (INPUT_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter, accept_sensors,
-                     declare_params, declare_rig, declare_structural, group_changes,
-                     joint_state, read_joint, run_node, stamp_ns)
+                     declare_params, declare_rig, declare_structural, joint_state, read_joint,
+                     run_node, stage_changes, stamp_ns)
 from ..core.estimators import EstimatorParams, FluxEstimator
-from ..core.params import ParameterError
 
 
 class FluxEstimatorNode(Node):
@@ -36,17 +34,8 @@ class FluxEstimatorNode(Node):
         self.pub = self.create_publisher(JointState, 'flux', LOOP_QOS)
         self.create_subscription(JointState, 'sensors', self.on_sensors, INPUT_QOS)
         self.create_subscription(JointState, 'voltage', self.on_voltage, INPUT_QOS)
-        self.add_on_set_parameters_callback(self.on_set)
+        stage_changes(self, self.estimator.prepare, self.estimator.commit)
         Diagnostics(self, self.status)
-
-    def on_set(self, params):
-        changes = group_changes(params, '')
-        try:
-            change = self.estimator.prepare(changes)
-        except ParameterError as err:
-            return SetParametersResult(successful=False, reason=str(err))
-        self.estimator.commit(change)  # applied at the next estimate
-        return SetParametersResult(successful=True)
 
     def on_voltage(self, msg):
         try:

@@ -14,15 +14,14 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .common import (INPUT_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter, declare_params,
-                     declare_rig, declare_structural, group_changes, joint_state, read_joint,
-                     run_node, stamp_ns)
-from ..core.params import ParameterError
+                     declare_rig, declare_structural, joint_state, read_joint, run_node,
+                     stage_changes, stamp_ns)
 from ..core.plant_runner import PlantRunner
 from ..core.plants import PlantParams
 
@@ -73,7 +72,7 @@ class PlantNode(Node):
         self.create_subscription(JointState, 'voltage', self.on_voltage, INPUT_QOS)
         self.create_subscription(WrenchStamped, 'disturbance', self.on_disturbance, INPUT_QOS)
         self.create_subscription(JointState, 'sensor_injection', self.on_injection, INPUT_QOS)
-        self.add_on_set_parameters_callback(self.on_set)
+        stage_changes(self, self.prepare, self.commit)
         self.diagnostics = Diagnostics(self, self.status)
         if self.timing == 'realtime':
             self.start_ns = self.get_clock().now().nanoseconds
@@ -130,20 +129,21 @@ class PlantNode(Node):
             self.injection = self.injections.pop(stamp_ns(msg))
         self.check_disturbance()
 
-    def on_set(self, params):
-        changes = group_changes(params, '')
-        node_only = {k: changes.pop(k) for k in ('run_steps', 'lockstep_timeout_s',
-                                                 'voltage_bound') if k in changes}
-        try:
-            change = self.runner.prepare(changes) if changes else None
-        except ParameterError as err:
-            return SetParametersResult(successful=False, reason=str(err))
+    NODE_ONLY = ('run_steps', 'lockstep_timeout_s', 'voltage_bound')
+
+    def prepare(self, changes):
+        """Prepare the runner's part of a parameter set; keep the node's own values aside."""
+        node_only = {k: changes.pop(k) for k in self.NODE_ONLY if k in changes}
+        return (self.runner.prepare(changes) if changes else None), node_only
+
+    def commit(self, prepared):
+        """Commit a set that succeeded (the runner applies it at the top of the next sample)."""
+        change, node_only = prepared
         if change is not None:
-            self.runner.commit(change)  # applied at the top of the next sample
+            self.runner.commit(change)
         self.run_steps = node_only.get('run_steps', self.run_steps)
         self.timeout = node_only.get('lockstep_timeout_s', self.timeout)
         self.voltage_bound = node_only.get('voltage_bound', self.voltage_bound)
-        return SetParametersResult(successful=True)
 
     # -- one sample ------------------------------------------------------------------------
     def sample_stamp(self):
