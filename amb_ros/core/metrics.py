@@ -187,7 +187,7 @@ def analyze(data):
     Returns
     -------
     dict
-        The metrics of ``shared/interfaces.md`` (None where the bag lacks the topics).
+        The metrics of the README's table (None where the bag lacks the topics).
 
     """
     sensors = data.joint(T.SENSORS)
