@@ -55,6 +55,8 @@ if _dir is not None:
 
 njit = numba.njit(cache=_dir is not None, error_model='numpy', nogil=True)
 
-# The hottest kernels (the right-hand side inside the RK4 step) are inlined where they are
+# The kernels on the per-sample path (the stages of the compiled loop, the stepper, the
+# right-hand side, the controller slots, small array helpers) are inlined where they are
 # called: numba counts references on every array passed to a call, an atomic operation each.
+# They stay callable from Python (the nodes call the stages one by one).
 inline = numba.njit(cache=_dir is not None, error_model='numpy', nogil=True, inline='always')
