@@ -166,11 +166,11 @@ class ControllerCore(Staged):
         self._pack()
 
     # -- laws ------------------------------------------------------------------------------
-    def build(self, name, gains=None):
-        """Build and configure a law for this rig at the present rotor speed (LawError)."""
+    def build(self, name, gains=None, speed=None):
+        """Build and configure a law for this rig at rotor speed ``speed`` [rad/s] (LawError)."""
         gains = self.gains.get(name, {}) if gains is None else gains
         law = make_law(name, self.plant, gains, self.dt)
-        law.operating_point(self.speed)
+        law.operating_point(self.speed if speed is None else speed)
         return law
 
     @property
@@ -222,20 +222,16 @@ class ControllerCore(Staged):
             self.plant.Rig.from_dict({**self.plant.rig.as_dict(), 'rotor_speed': speed})
             change.speed = float(speed)
         merged = {**self.gains, **gains}
-        previous_speed = self.speed
-        if change.speed is not None:
-            self.speed = change.speed
-        try:
-            def build(name):
-                return self.build(name, merged.get(name, {}))
-            if new.law != self.slots[ACTIVE].NAME or new.law in gains or self.active != ACTIVE:
-                change.chosen = build(new.law)
-            if new.fallback_law != self.slots[FALLBACK].NAME or new.fallback_law in gains:
-                change.fallback = build(new.fallback_law)
-            if 'shadow_laws' in own or set(gains) & set(new.shadow_laws):
-                change.shadows = [build(name) for name in new.shadow_laws]
-        finally:
-            self.speed = previous_speed
+
+        def build(name):  # at the speed the change brings, with its gains
+            return self.build(name, merged.get(name, {}), change.speed)
+
+        if new.law != self.slots[ACTIVE].NAME or new.law in gains or self.active != ACTIVE:
+            change.chosen = build(new.law)
+        if new.fallback_law != self.slots[FALLBACK].NAME or new.fallback_law in gains:
+            change.fallback = build(new.fallback_law)
+        if 'shadow_laws' in own or set(gains) & set(new.shadow_laws):
+            change.shadows = [build(name) for name in new.shadow_laws]
         if set(own) & _REFERENCE_FIELDS:
             ReferenceGenerator(new, self.plant.ndof, self.reference.nominal)
             change.reference = True

@@ -235,7 +235,9 @@ class _Record:
         s, f, v = j[T.SENSORS], j[T.FLUX], j[T.VOLTAGE]
         rotor, coils = j[T.TRUTH_ROTOR], j[T.TRUTH_COILS]
         nshadow = len(ctl.slots) - 2
-        self._shadow_rows = np.full((self.n, nshadow, self.nc), np.nan)
+        if self._shadow_rows is None or self._shadow_rows.shape[1] != nshadow:
+            # Reused while the shadow count stays: each stretch writes only its own rows.
+            self._shadow_rows = np.full((self.n, nshadow, self.nc), np.nan)
         return Trace(s.position, s.velocity, s.effort, f.position, f.effort, v.effort,
                      rotor.position, rotor.velocity, rotor.effort, coils.position,
                      coils.effort, self.info, self._shadow_rows, self.slot,

@@ -42,7 +42,10 @@ class ControllerNode(Node):
         self.t0 = None
         self.last_voltage = None
         self.state_names = state_names(model)
-        self.state_column = {n: k for k, n in enumerate(self.state_names)}
+        column = {n: k for k, n in enumerate(self.state_names)}
+        # controller/state columns of each law's info entries, looked up once
+        self.state_columns = {law: [(e, column[f'{law}.{e}']) for e in LAWS[law].STATE]
+                              for law in laws_for(model)}
         self.pub_voltage = self.create_publisher(JointState, 'voltage', LOOP_QOS)
         self.pub_reference = self.create_publisher(JointState, 'reference', LOOP_QOS)
         self.pub_law = self.create_publisher(String, 'controller/active_law', LATCHED_QOS)
@@ -114,8 +117,8 @@ class ControllerNode(Node):
         self.pub_reference.publish(joint_state(stamp, self.plant.DOFS, ref.position,
                                                ref.velocity, ref.acceleration, name))
         state = np.full(len(self.state_names), np.nan)
-        for entry in core.law.STATE:
-            state[self.state_column[f'{core.law.NAME}.{entry}']] = info[entry]
+        for entry, k in self.state_columns[core.law.NAME]:
+            state[k] = info[entry]
         state[-1] = float(info['fallback'])
         self.pub_state.publish(joint_state(stamp, self.state_names, state, (), (), name))
         for law, values in shadow.items():
