@@ -251,6 +251,10 @@ def bench_network(quick):
                      'disturbance.start_time:=1000.0']
         achieved, stats = _network_run('beam_pid', 'realtime', 2.0 if quick else 5.0,
                                        overrides, env)
+        if stats['stale_fraction'] is None:  # no voltage answered a sample in the bag
+            print(f'realtime {hz:5d} Hz: plant ran at {achieved:7.1f} Hz '
+                  f'({achieved / hz:.2f}); no voltage matched a sample')
+            continue
         print(f'realtime {hz:5d} Hz: plant ran at {achieved:7.1f} Hz ({achieved / hz:.2f}), '
               f'stale {stats["stale_fraction"]:.3f}, latency p50 '
               f'{stats["loop_latency_us_p50"]:.0f} us, p99 {stats["loop_latency_us_p99"]:.0f} us')
