@@ -65,14 +65,18 @@ class ReferenceGenerator:
         self.rate = params.decay_rate
         self.params = params
 
-    def table(self, times):
+    def table(self, times, out=None):
         """
         Tabulate the reference at sample times ``times`` [s], shape (n, 4, ndof).
 
-        Rows per sample: position [m or rad], velocity, acceleration, jerk.
+        Rows per sample: position [m or rad], velocity, acceleration, jerk; written into
+        ``out`` when it is given (shape (n, 4, ndof)), and returned.
         """
         times = np.asarray(times, dtype=float)
-        out = np.zeros((times.size, 4, self.ndof))
+        if out is None:
+            out = np.zeros((times.size, 4, self.ndof))
+        else:
+            out[:, 1:] = 0.0
         out[:, 0] = self.setpoint + np.where(times[:, None] >= self.step_time, self.step, 0.0)
         if np.any(self.decay):
             r = self.rate

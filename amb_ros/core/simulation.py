@@ -171,8 +171,7 @@ class Loop:
         wrench, injection = self.disturbance.table(times)
         rec.wrench[k0:k1] = wrench
         rec.injection[k0:k1] = injection
-        refs = ctl.reference.table(times)
-        rec.refs[k0:k1] = refs
+        refs = ctl.reference.table(times, out=rec.refs[k0:k1])
         noise = runner.sensors.draws(count)
         o = runner.options
         plant = PlantState(runner.plant.arrays, runner.speed, runner.amplifier,
@@ -223,9 +222,10 @@ class _Record:
                       for k in ('fallback', 'touchdown', 'saturated')}
         self.wrench = np.zeros((n, 6))
         self.injection = j[T.SENSOR_INJECTION].position
-        self.refs = np.zeros((n, 4, nd))
+        self.refs = np.empty((n, 4, nd))  # filled per stretch by the reference table
         self.shadow = {}          # law name -> (n, nc) command, NaN where not shadowing
-        self.driver = np.empty(n, dtype=object)  # law name driving each sample
+        self.driver = np.zeros(n, dtype=np.int64)  # index into law_names per sample
+        self.law_names = []
         self._shadow_rows = None
         self.nc = nc
 
@@ -245,11 +245,16 @@ class _Record:
 
     def stretch_done(self, k0, k1, ctl):
         """Name the driving law per sample and keep the shadows of the stretch."""
-        names = np.array([law.NAME for law in ctl.slots[:2]], dtype=object)
-        self.driver[k0:k1] = names[self.slot[k0:k1]]
+        codes = np.array([self._code(law.NAME) for law in ctl.slots[:2]])
+        self.driver[k0:k1] = codes[self.slot[k0:k1]]
         for j, law in enumerate(ctl.slots[2:]):
             rows = self.shadow.setdefault(law.NAME, np.full((self.n, self.nc), np.nan))
             rows[k0:k1] = self._shadow_rows[k0:k1, j]
+
+    def _code(self, name):
+        if name not in self.law_names:
+            self.law_names.append(name)
+        return self.law_names.index(name)
 
     def finish(self):
         """Stamps, reference, law state and shadows into topics; the Recording."""
@@ -258,13 +263,12 @@ class _Record:
         for series in self.joints.values():
             series.stamp_ns = series.bag_ns = stamps
         ref = self.joints[T.REFERENCE]
-        ref.position[:], ref.velocity[:], ref.effort[:] = (self.refs[:, 0], self.refs[:, 1],
-                                                           self.refs[:, 2])
+        ref.position, ref.velocity, ref.effort = self.refs[:, 0], self.refs[:, 1], self.refs[:, 2]
         state = self.joints[T.CONTROLLER_STATE].position
         state[:] = np.nan
         column = {name: k for k, name in enumerate(self.state_names)}
-        for law in set(self.driver.tolist()):
-            rows = self.driver == law
+        for code, law in enumerate(self.law_names):
+            rows = self.driver == code
             for e, entry in enumerate(LAWS[law].STATE):
                 state[rows, column[f'{law}.{entry}']] = self.info[rows, e]
         state[:, -1] = self.flags['fallback']
@@ -274,7 +278,8 @@ class _Record:
                 list(loop.plant.COILS), stamps[kept], stamps[kept], np.zeros((kept.sum(), 0)),
                 np.zeros((kept.sum(), 0)), rows[kept], loop.plant.NAME)
         first = np.flatnonzero(np.r_[True, self.driver[1:] != self.driver[:-1]]) if n else []
-        changes = [(int(stamps[k]), self.driver[k]) for k in first]  # the driving law's changes
+        changes = [(int(stamps[k]), self.law_names[self.driver[k]])
+                   for k in first]  # the driving law's changes
         custom = {'model': loop.model, 'scenario': loop.scenario.name,
                   'rate_hz': loop.rate_hz, 'law_output': loop.controller.law.OUTPUT,
                   'source': 'amb sim', 'rig': loop.scenario.rig('plant')}

@@ -37,9 +37,9 @@ import numpy as np
 from scipy.linalg import expm
 
 from .base import Law, LawError, pack, reference_array
-from ..jit import njit
+from ..jit import inline, njit
 from ..params import Params, param
-from ..plants.kernels import coil_inductance, dof_rates, dofs_from_gaps
+from ..plants.kernels import coil_inductance
 
 
 @dataclass(frozen=True)
@@ -82,6 +82,51 @@ def zoh_discretize(a, b, dt):
     block[:n, n:] = b
     e = expm(block * dt)
     return e[:n, :n], e[:n, n:]
+
+
+def ackermann(f, g, poles):
+    """
+    State feedback gain ``k`` placing the poles of ``f - g k`` (single input, Ackermann).
+
+    For one input the gain is unique, so this is what ``scipy.signal.place_poles`` returns, in
+    a few microseconds instead of milliseconds. ``k = e_n^T C^-1 p(f)`` with the
+    controllability matrix ``C = [g, f g, ..., f^(n-1) g]`` and ``p`` the polynomial with
+    roots ``poles``.
+
+    Parameters
+    ----------
+    f : ndarray, shape (n, n)
+        Discrete state matrix.
+    g : ndarray, shape (n,)
+        Input vector.
+    poles : array_like, shape (n,)
+        Closed-loop poles (real, or complex in conjugate pairs).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Raises
+    ------
+    LawError
+        The pair is not controllable.
+
+    """
+    n = f.shape[0]
+    ctrb = np.empty((n, n))
+    column = np.asarray(g, dtype=float)
+    for k in range(n):
+        ctrb[:, k] = column
+        column = f @ column
+    coeffs = np.real(np.poly(poles))  # p(z) = z^n + c1 z^(n-1) + ... + cn
+    p_of_f = np.zeros((n, n))
+    for c in coeffs:
+        p_of_f = p_of_f @ f + c * np.eye(n)  # Horner
+    try:
+        last_row = np.linalg.solve(ctrb.T, np.eye(n)[-1])  # e_n^T C^-1
+    except np.linalg.LinAlgError:
+        raise LawError('pole placement failed: the pair is not controllable') from None
+    return last_row @ p_of_f
 
 
 def rotation_model(omega):
@@ -245,7 +290,8 @@ class DigitalInversion(Law):
         dt = self.dt
         f_t, g_t = zoh_discretize(np.array([[0.0, 1.0], [0.0, 0.0]]),
                                   np.array([[0.0], [1.0]]), dt)
-        self.k_translation = self._place(f_t, g_t, g.translation_poles)[0]
+        self.k_translation = ackermann(f_t, g_t[:, 0], np.exp(np.asarray(
+            g.translation_poles, dtype=float) * dt))
         rig = self.plant.rig
         self.unmix = np.linalg.inv(np.array([[1.0, 1.0], [rig.l1, -rig.l2]]))
         self.speed = None
@@ -282,7 +328,7 @@ class DigitalInversion(Law):
             self.params[:] = self.pack()
 
     def pack(self):
-        """Constants of the kernels, in the order ``_views`` reads them."""
+        """Constants of the kernels, in the order ``_pair_forces`` reads them (by index)."""
         g = self.gains
         rig = self.plant.rig
         return pack(float(g.actuator == 'ideal'), g.supply_voltage, self.plant.D, rig.mass,
@@ -308,46 +354,50 @@ def _f64(a):
     return np.ascontiguousarray(a, dtype=float)
 
 
-@njit
-def _views(p):
-    """Slice the packed constants into views (see ``DigitalInversion.pack``)."""
-    k_t = p[6:8]
-    unmix = p[8:12].reshape((2, 2))
-    k_rot = p[12:20].reshape((2, 4))
-    pairs = p[20:28]
-    return k_t, unmix, k_rot, pairs
-
-
-@njit
+@inline
 def _pair_forces(p, q, qd, ref, forces):
     """
     Decoupled discrete state feedback (6)-(7): coil forces into ``forces`` (8,), pair forces.
 
-    Each pair's force goes to its magnet on the side of the sign (the other gets 0).
+    ``q``, ``qd`` (4 each, arrays or tuples) are the DOF positions and velocities. Each pair's
+    force goes to its magnet on the side of the sign (the other gets 0). The constants are
+    read by index (layout in ``DigitalInversion.pack``): a view made per sample costs a
+    reference count.
     """
-    k_t, unmix, k_rot, pairs = _views(p)
     mass, jy, grav = p[3], p[4], p[5]
     e0, e1, e2, e3 = q[0] - ref[0, 0], q[1] - ref[0, 1], q[2] - ref[0, 2], q[3] - ref[0, 3]
     d0, d1, d2, d3 = qd[0] - ref[1, 0], qd[1] - ref[1, 1], qd[2] - ref[1, 2], qd[3] - ref[1, 3]
-    a_y = ref[2, 0] - (k_t[0] * e0 + k_t[1] * d0)
-    a_z = ref[2, 1] - (k_t[0] * e1 + k_t[1] * d1)
-    a_theta = ref[2, 2] - (k_rot[0, 0] * e2 + k_rot[0, 1] * d2 + k_rot[0, 2] * e3
-                           + k_rot[0, 3] * d3)
-    a_psi = ref[2, 3] - (k_rot[1, 0] * e2 + k_rot[1, 1] * d2 + k_rot[1, 2] * e3
-                         + k_rot[1, 3] * d3)
+    a_y = ref[2, 0] - (p[6] * e0 + p[7] * d0)                    # k_t = p[6:8]
+    a_z = ref[2, 1] - (p[6] * e1 + p[7] * d1)
+    a_theta = ref[2, 2] - (p[12] * e2 + p[13] * d2 + p[14] * e3 + p[15] * d3)  # k_rot[0]
+    a_psi = ref[2, 3] - (p[16] * e2 + p[17] * d2 + p[18] * e3 + p[19] * d3)    # k_rot[1]
     # m z0'' = -(U1 + U2) - m g,  jy theta'' = l1 U1 - l2 U2 (+ gyroscopic, in the model)
     b0, b1 = -mass * (a_z + grav), jy * a_theta
-    u1, u2 = unmix[0, 0] * b0 + unmix[0, 1] * b1, unmix[1, 0] * b0 + unmix[1, 1] * b1
+    u1, u2 = p[8] * b0 + p[9] * b1, p[10] * b0 + p[11] * b1       # unmix = p[8:12]
     # m y0'' = U3 + U4,  jy psi'' = l1 U3 - l2 U4
     b0, b1 = mass * a_y, jy * a_psi
-    u3, u4 = unmix[0, 0] * b0 + unmix[0, 1] * b1, unmix[1, 0] * b0 + unmix[1, 1] * b1
+    u3, u4 = p[8] * b0 + p[9] * b1, p[10] * b0 + p[11] * b1
     forces[:] = 0.0
     for r, u in enumerate((u1, u2, u3, u4)):
         if u >= 0.0:
-            forces[int(pairs[2 * r])] = abs(u)
+            forces[int(p[20 + 2 * r])] = abs(u)                     # pairs = p[20:28]
         else:
-            forces[int(pairs[2 * r + 1])] = abs(u)
+            forces[int(p[21 + 2 * r])] = abs(u)
     return u1, u2, u3, u4
+
+
+@inline
+def _shaft_dofs(pa, gaps, rates):
+    """DOF positions ``J^+ (g - g0)`` and velocities ``J^+ gdot`` of the shaft, as tuples."""
+    J_pinv, g0 = pa.J_pinv, pa.g0  # each field read is reference-counted: read once
+    q0 = q1 = q2 = q3 = r0 = r1 = r2 = r3 = 0.0
+    for c in range(gaps.size):
+        dg, rc = gaps[c] - g0[c], rates[c]
+        q0, r0 = q0 + J_pinv[0, c] * dg, r0 + J_pinv[0, c] * rc
+        q1, r1 = q1 + J_pinv[1, c] * dg, r1 + J_pinv[1, c] * rc
+        q2, r2 = q2 + J_pinv[2, c] * dg, r2 + J_pinv[2, c] * rc
+        q3, r3 = q3 + J_pinv[3, c] * dg, r3 + J_pinv[3, c] * rc
+    return (q0, q1, q2, q3), (r0, r1, r2, r3)
 
 
 @njit
@@ -355,24 +405,21 @@ def digital_inversion_reset(pa, p, s, gaps, rates, currents, flux, ref, has_meas
     """Nothing to reset: the law has no internal state."""
 
 
-@njit
+@inline
 def digital_inversion_compute(pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info):
     """
     One sample: state feedback, then the chopper inversion (or the ideal-actuator forces).
 
     ``info[0]`` = U1 [N], ``info[1]`` = largest duty ratio (0 with ideal actuators).
     """
-    nd = pa.M.shape[0]
-    q, qd = np.empty(nd), np.empty(nd)
-    dofs_from_gaps(pa, gaps, q)
-    dof_rates(pa, rates, qd)
+    q, qd = _shaft_dofs(pa, gaps, rates)
     u = _pair_forces(p, q, qd, ref, out)
     info[0] = u[0]
     if p[0] > 0.0:  # ideal actuators: the coil forces are the output
         info[1] = 0.0
         return
     supply, d_const = p[1], p[2]
-    pairs = _views(p)[3]
+    pairs, R = p[20:28], pa.R
     duty_max = -1.0
     for r in range(4):
         pos, neg = int(pairs[2 * r]), int(pairs[2 * r + 1])
@@ -380,12 +427,12 @@ def digital_inversion_compute(pa, p, s, t, dt, gaps, rates, currents, flux, ref,
         f_busy, f_idle = out[busy], out[idle]
         # The idle magnet free-wheels (gamma = 0) and still pulls: the busy one adds it.
         c0, c1, c2, c3 = chopper_cubic(currents[idle], gaps[idle],
-                                       coil_inductance(pa, idle, gaps[idle]), pa.R[idle],
+                                       coil_inductance(pa, idle, gaps[idle]), R[idle],
                                        supply, dt, d_const)
         residual = c0
         gamma_idle = duty_ratio(c0, c1, c2, c3, f_idle, 8)
         c0, c1, c2, c3 = chopper_cubic(currents[busy], gaps[busy],
-                                       coil_inductance(pa, busy, gaps[busy]), pa.R[busy],
+                                       coil_inductance(pa, busy, gaps[busy]), R[busy],
                                        supply, dt, d_const)
         gamma_busy = duty_ratio(c0, c1, c2, c3, f_busy + residual, 8)
         out[idle], out[busy] = gamma_idle * supply, gamma_busy * supply

@@ -15,7 +15,7 @@ from .digital_inversion import digital_inversion_compute, digital_inversion_rese
 from .pid import pid_compute, pid_reset
 from .backstepping import backstepping_compute, backstepping_reset
 from .clf import clf_reset, praly_compute, sontag_compute
-from ..jit import njit
+from ..jit import inline
 
 FL_FLUX_SUM = 0
 FL_FLUX_PRODUCT = 1
@@ -27,7 +27,7 @@ CLF_PRALY = 4
 CLF_SONTAG = 5
 
 
-@njit
+@inline
 def law_reset(kind, pa, p, s, gaps, rates, currents, flux, ref, has_meas):
     """Reset the state ``s`` of the law ``kind`` (bumpless at the sample when ``has_meas``)."""
     if kind == PID:
@@ -44,7 +44,7 @@ def law_reset(kind, pa, p, s, gaps, rates, currents, flux, ref, has_meas):
         explicit_fl_reset(pa, p, s, gaps, rates, currents, flux, ref, has_meas)
 
 
-@njit
+@inline
 def law_compute(kind, pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info):
     """Run one sample of the law ``kind``: its command into ``out``, internals into ``info``."""
     if kind == PID:

@@ -213,48 +213,53 @@ def coil_inductance(pa, c, g):
 @njit
 def gap(pa, c, q):
     """Air gap of coil ``c`` [m], ``g = g0 + J q`` (``q`` may be the whole state)."""
+    J = pa.J  # a StructRef field read is reference-counted: read once
     g = pa.g0[c]
-    for j in range(pa.J.shape[1]):
-        g += pa.J[c, j] * q[j]
+    for j in range(J.shape[1]):
+        g += J[c, j] * q[j]
     return g
 
 
 @njit
 def gap_rate(pa, c, qd):
     """Rate of the air gap of coil ``c`` [m/s], ``J qdot``."""
+    J = pa.J
     r = 0.0
-    for j in range(pa.J.shape[1]):
-        r += pa.J[c, j] * qd[j]
+    for j in range(J.shape[1]):
+        r += J[c, j] * qd[j]
     return r
 
 
 @inline
 def dofs_from_gaps(pa, gaps, out):
     """Least-squares DOF positions from gaps, ``J^+ (g - g0)``, into ``out`` (nd,)."""
+    J_pinv, g0 = pa.J_pinv, pa.g0  # each field read is reference-counted: read once
     for j in range(out.size):
         s = 0.0
         for c in range(gaps.size):
-            s += pa.J_pinv[j, c] * (gaps[c] - pa.g0[c])
+            s += J_pinv[j, c] * (gaps[c] - g0[c])
         out[j] = s
 
 
 @inline
 def dof_rates(pa, rates, out):
     """DOF velocities from gap rates, ``J^+ gdot``, into ``out`` (nd,)."""
+    J_pinv = pa.J_pinv
     for j in range(out.size):
         s = 0.0
         for c in range(rates.size):
-            s += pa.J_pinv[j, c] * rates[c]
+            s += J_pinv[j, c] * rates[c]
         out[j] = s
 
 
 @inline
 def generalized_force(pa, forces, out):
     """Generalized magnetic force ``-J^T F`` [N or N m] into ``out`` (nd,)."""
+    J = pa.J
     for j in range(out.size):
         s = 0.0
         for c in range(forces.size):
-            s -= pa.J[c, j] * forces[c]
+            s -= J[c, j] * forces[c]
         out[j] = s
 
 
@@ -320,18 +325,20 @@ def rhs_of(J, Minv, gravity, gyro, coil, model, speed, frozen, x, v, d, out, wor
         phi = x[2 * nd + c]
         if one_way and phi < 0.0:
             phi = 0.0
+        i = 0.0
         if ball:
             i = coil[N_TURNS, c] * phi / ball_inductance(g, ball_l, ball_c)  # Tandon (3)
             f = ball_c * (i / g) ** 2                                        # Tandon (2)
         else:
-            i = reluctance_current(phi, g, coil[INV_AREA, c], coil[G_IRON, c],
-                                   coil[INV_MU0_N, c], b_sat, coil[SAT_GAP, c])
             f = phi * phi * coil[INV_MU0_AREA, c]                            # Baloh (5)
         for j in range(nd):
             work[j] -= J[c, j] * f
-        if frozen:
+        if frozen:  # ideal force actuator: the flux is held, its current is not needed
             out[2 * nd + c] = 0.0
             continue
+        if not ball:
+            i = reluctance_current(phi, g, coil[INV_AREA, c], coil[G_IRON, c],
+                                   coil[INV_MU0_N, c], b_sat, coil[SAT_GAP, c])
         phid = (v[c] - coil[R_COIL, c] * i) * coil[INV_N, c]                 # Baloh (3)
         if one_way and phi <= 0.0 and phid < 0.0:
             phid = 0.0
