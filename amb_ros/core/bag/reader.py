@@ -7,6 +7,7 @@ cannot be decoded are skipped and listed, the rest is still read.
 """
 
 import json
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -99,9 +100,14 @@ def read_bag(path, topics=None):
     for topic, messages in raw.items():
         data.counts[topic] = len(messages)
         try:
-            _decode_topic(data, store, topic, types[topic], messages)
+            dropped = _decode_topic(data, store, topic, types[topic], messages)
         except (ValueError, KeyError, AssertionError, IndexError) as err:
             data.skipped.append(f'{topic} ({types[topic]}): {err}')
+            continue
+        if dropped:
+            why = ', '.join(f'{count} {reason}' for reason, count in sorted(dropped.items()))
+            data.skipped.append(f'{topic}: {sum(dropped.values())} of {len(messages)} '
+                                f'messages left out ({why})')
     return data
 
 
@@ -147,15 +153,71 @@ def _read_fast(path):
 
 
 def _decode_topic(data, store, topic, msgtype, messages):
+    """
+    Decode one topic into ``data``; return the messages left out per reason.
+
+    JointState, WrenchStamped and String topics become arrays and strings; ``/diagnostics``
+    and ``/parameter_events`` become JSON texts in ``data.strings`` (``diagnostic_events``,
+    ``parameter_event``), the other types of the type store are counted only.
+    """
     if msgtype == T.JOINT_STATE:
-        data.joints[topic] = _joint_series(messages)
-    elif msgtype == T.WRENCH:
+        data.joints[topic], dropped = _joint_series(messages)
+        return dropped
+    if msgtype == T.WRENCH:
         data.wrenches[topic] = _wrench_series(store, messages)
-    elif msgtype == T.STRING:
-        data.strings[topic] = [(bag_ns, store.deserialize_cdr(bytes(p), msgtype).data)
-                               for bag_ns, p in messages]
-    elif msgtype not in store.types:
+        return {}
+    convert = {T.STRING: lambda m: m.data, T.DIAGNOSTICS: diagnostic_events,
+               T.PARAMETER_EVENT: parameter_event}.get(msgtype)
+    if convert is not None:
+        texts, dropped = [], {}
+        for bag_ns, payload in messages:
+            try:
+                texts.append((bag_ns, convert(store.deserialize_cdr(bytes(payload), msgtype))))
+            except Exception as err:  # noqa: B902 - rosbags raises several types
+                reason = type(err).__name__
+                dropped[reason] = dropped.get(reason, 0) + 1
+        data.strings[topic] = texts
+        return dropped
+    if msgtype not in store.types:
         raise ValueError('message type not in the Jazzy type store')
+    return {}
+
+
+PARAMETER_VALUES = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 'string_value',
+                    5: 'byte_array_value', 6: 'bool_array_value', 7: 'integer_array_value',
+                    8: 'double_array_value', 9: 'string_array_value'}
+
+
+def parameter_event(msg):
+    """
+    JSON text of a ``rcl_interfaces/ParameterEvent``: the node and its new or changed values.
+
+    Returns
+    -------
+    str
+        ``{"node": ..., "changed": {name: value}}``.
+
+    """
+    changed = {}
+    for param in list(msg.new_parameters) + list(msg.changed_parameters):
+        field = PARAMETER_VALUES.get(int(param.value.type))
+        value = getattr(param.value, field) if field else None
+        changed[param.name] = value.tolist() if hasattr(value, 'tolist') else value
+    return json.dumps({'node': msg.node, 'changed': changed})
+
+
+def diagnostic_events(msg):
+    """
+    JSON text of a ``diagnostic_msgs/DiagnosticArray``: per status name, level, message, values.
+
+    Returns
+    -------
+    str
+        ``[{"name", "level", "message", "values": {key: value}}]``.
+
+    """
+    return json.dumps([{'name': s.name, 'level': int(s.level), 'message': s.message,
+                        'values': {kv.key: kv.value for kv in s.values}} for s in msg.status])
 
 
 def _wrench_series(store, messages):
@@ -177,34 +239,99 @@ def _wrench_series(store, messages):
 
 
 def _joint_series(messages):
+    """
+    Decode a JointState topic into a ``JointSeries``, keeping its valid messages.
+
+    The topic's layout is that of most of its messages (names and array lengths; a message
+    of another tool on the same topic, or a damaged one, does not decide it). Messages that
+    cannot be decoded or have another layout are left out.
+
+    Parameters
+    ----------
+    messages : list of (int, bytes)
+        ``(bag time [ns], CDR bytes)`` per message.
+
+    Returns
+    -------
+    series : JointSeries
+        The kept messages, in file order.
+    dropped : dict of str to int
+        Messages left out per reason (empty when all were kept).
+
+    """
     n = len(messages)
     if n == 0:
-        return JointSeries([], np.zeros(0, np.int64), np.zeros(0, np.int64),
-                           np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)))
-    first = decode_joint_state(messages[0][1])
-    names, width = first[2], len(first[2])
+        return _empty_series(), {}
+    fast = _fixed_layout(messages)
+    if fast is not None:
+        return fast, {}
+    decoded, dropped = [], {}
+    for bag_ns, payload in messages:
+        try:
+            stamp, frame, names, pos, vel, eff = decode_joint_state(payload)
+        except (ValueError, UnicodeDecodeError) as err:
+            reason = str(err).split(':')[0]
+            dropped[reason] = dropped.get(reason, 0) + 1
+            decoded.append(None)
+            continue
+        width = len(names)
+        if any(len(a) not in (0, width) for a in (pos, vel, eff)):
+            dropped['arrays of another length than the names'] = dropped.get(
+                'arrays of another length than the names', 0) + 1
+            decoded.append(None)
+            continue
+        key = (tuple(names), len(pos) > 0, len(vel) > 0, len(eff) > 0)
+        decoded.append((key, bag_ns, stamp, frame, pos, vel, eff))
+    keys = Counter(d[0] for d in decoded if d is not None)
+    if not keys:
+        raise ValueError(f'none of the {n} messages decodes ({", ".join(sorted(dropped))})')
+    key = keys.most_common(1)[0][0]
+    kept = [d for d in decoded if d is not None and d[0] == key]
+    others = sum(1 for d in decoded if d is not None and d[0] != key)
+    if others:
+        dropped['other joint names or fields'] = others
+    names = list(key[0])
+    frames = Counter(d[3] for d in kept)
+    arrays = [np.array([d[4 + f] for d in kept]).reshape(len(kept), -1 if key[1 + f] else 0)
+              for f in range(3)]
+    return JointSeries(names, np.array([d[2] for d in kept], dtype=np.int64),
+                       np.array([d[1] for d in kept], dtype=np.int64), *arrays,
+                       frame_id=frames.most_common(1)[0][0]), dropped
+
+
+def _empty_series():
+    return JointSeries([], np.zeros(0, np.int64), np.zeros(0, np.int64),
+                       np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)))
+
+
+def _fixed_layout(messages):
+    """
+    Decode all messages at once when they share one layout byte for byte (None otherwise).
+
+    Every byte outside the stamp and the three float arrays (frame id, names, counts) must be
+    the first message's, so no message of another layout is read with the wrong offsets.
+    """
+    n = len(messages)
     size = len(messages[0][1])
-    if all(len(payload) == size for _, payload in messages):
-        # Fixed names: every message has the same layout; decode all at once.
-        raw = np.frombuffer(b''.join(p for _, p in messages), np.uint8).reshape(n, size)
-        stamps = (raw[:, 4:8].copy().view('<i4')[:, 0].astype(np.int64) * 1_000_000_000
-                  + raw[:, 8:12].copy().view('<u4')[:, 0])
-        arrays = []
-        for offset, count in joint_state_layout(messages[0][1]):
-            block = raw[:, offset:offset + 8 * count].copy()
-            arrays.append(block.view('<f8').reshape(n, count))
-        bag = np.array([b for b, _ in messages], dtype=np.int64)
-        return JointSeries(names, stamps, bag, *arrays, frame_id=first[1])
-    stamps = np.zeros(n, dtype=np.int64)
-    bag = np.zeros(n, dtype=np.int64)
-    arrays = [np.zeros((n, len(first[k]))) for k in (3, 4, 5)]
-    for i, (bag_ns, payload) in enumerate(messages):
-        stamp, _, _, pos, vel, eff = decode_joint_state(payload)
-        stamps[i] = stamp
-        bag[i] = bag_ns
-        for arr, values in zip(arrays, (pos, vel, eff)):
-            if arr.shape[1] and len(values) == arr.shape[1]:
-                arr[i] = values
-            elif arr.shape[1]:
-                raise ValueError(f'message {i} has {len(values)} values, expected {width}')
-    return JointSeries(names, stamps, bag, *arrays, frame_id=first[1])
+    if any(len(payload) != size for _, payload in messages):
+        return None
+    try:
+        first = decode_joint_state(messages[0][1])
+        layout = joint_state_layout(messages[0][1])
+    except (ValueError, UnicodeDecodeError):
+        return None
+    raw = np.frombuffer(b''.join(p for _, p in messages), np.uint8).reshape(n, size)
+    fixed = np.ones(size, bool)
+    fixed[4:12] = False  # the stamp
+    for offset, count in layout:
+        fixed[offset:offset + 8 * count] = False
+    if not np.all(raw[:, fixed] == raw[0, fixed]):
+        return None
+    stamps = (raw[:, 4:8].copy().view('<i4')[:, 0].astype(np.int64) * 1_000_000_000
+              + raw[:, 8:12].copy().view('<u4')[:, 0])
+    arrays = []
+    for offset, count in layout:
+        block = raw[:, offset:offset + 8 * count].copy()
+        arrays.append(block.view('<f8').reshape(n, count))
+    bag = np.array([b for b, _ in messages], dtype=np.int64)
+    return JointSeries(first[2], stamps, bag, *arrays, frame_id=first[1])
