@@ -20,13 +20,18 @@ def _fail(command, message):
     return 2
 
 
+SECTIONS = ('messages_per_topic', 'rate_per_topic_hz', 'skipped', 'bag', 'unavailable')
+
+
 def _flatten(metrics):
     flat = {}
     for key, value in metrics.items():
-        if isinstance(value, dict) and key not in ('messages_per_topic', 'rate_per_topic_hz'):
+        if key in SECTIONS:
+            continue
+        if isinstance(value, dict):
             for sub, v in value.items():
                 flat[f'{key}.{sub}'] = v
-        elif key not in ('messages_per_topic', 'rate_per_topic_hz', 'skipped', 'bag'):
+        else:
             flat[key] = value
     return flat
 
