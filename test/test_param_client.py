@@ -39,7 +39,7 @@ def test_file_parameters_merge_the_specific_section_after_the_wildcard(tmp_path)
 
 @pytest.fixture(scope='module')
 def controller(tmp_path_factory):
-    """A controller node of beam_pid on this session's domain (ended by PID)."""
+    """Start a controller node of beam_pid on this session's domain (ended by PID)."""
     isolate()
     tmp = tmp_path_factory.mktemp('param')
     env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 4))
