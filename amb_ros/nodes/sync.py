@@ -1,0 +1,260 @@
+"""
+Which incoming samples a node accepts: stamp checks, bounded per-stamp stores, input bounds.
+
+ROS-free, so it is tested without a graph. Every loop message is stamped with its sample; a
+receiver judges a stamp against its own notion of the present sample, the largest stamp it
+accepted or, where its clock is the stamps' timebase (wall time in realtime, ``/clock`` in
+lockstep with sim time), its clock:
+
+- a stamp more than ``ahead`` samples beyond the present is refused and counted
+  (``stamp_ahead``): a bag played onto a live network, a wrong clock;
+- a stamp older than the last one accepted is refused and counted (``stamp_backwards``),
+  unless it starts a new timeline: a plant restart (stamps from 0 again) is followed when the
+  receiver's own clock went back with it, or after ``follow`` consistent samples of the new
+  timeline with no sample of the old one in between (``restarts``);
+- the stamp accepted last, seen again, is a resend (the lockstep plant repeats a sample whose
+  answer it has not received).
+
+Stores kept by stamp (fluxes waiting for their sensors, voltages, wrenches sent ahead) hold at
+most a few samples; the one inserted first is dropped first and counted (``dropped``), so no
+sequence of stamps can make them grow.
+"""
+
+from collections import OrderedDict
+
+import numpy as np
+
+NEW, REPEAT, RESTART, OLD, AHEAD = 'new', 'repeat', 'restart', 'old', 'ahead'
+ACCEPTED = (NEW, RESTART)
+
+#: Samples a stamp may lie beyond the present (the disturbance node sends one ahead).
+AHEAD_SAMPLES = 4
+#: Consistent samples of a new, older timeline after which it is followed (a restart).
+FOLLOW_SAMPLES = 3
+#: Realtime: how far a stamp may lie ahead of the receiver's wall clock [ns] (clock offsets
+#: between hosts, scheduling); in lockstep the window is ``AHEAD_SAMPLES`` samples.
+REALTIME_SLACK_NS = 100_000_000
+#: Samples kept per stamp in a store.
+STORE_SIZE = 16
+
+#: Largest amplifier voltage the plant parameters admit (the range of ``v_max``) [V]; a linear
+#: amplifier with ``v_max`` 0 ("unlimited") is still bounded by it.
+VOLTAGE_MAX = 1e5
+#: Largest command any controller can send (the range of ``output_limit``) [V or N].
+COMMAND_MAX = 1e7
+
+
+class StampGate:
+    """
+    Accept or refuse the stamps of one input stream.
+
+    Parameters
+    ----------
+    period_ns : int
+        Sample period [ns].
+    ahead : int
+        Samples a stamp may lie beyond the present.
+    follow : int
+        Consistent samples of an older timeline after which it is followed.
+    slack_ns : int
+        Least window beyond the present [ns] (realtime clock offsets).
+
+    """
+
+    def __init__(self, period_ns, ahead=AHEAD_SAMPLES, follow=FOLLOW_SAMPLES, slack_ns=0):
+        self.period_ns = int(period_ns)
+        self.window_ns = max(int(ahead) * self.period_ns, int(slack_ns))
+        self.follow = max(1, int(follow))
+        self.last = None          # the stamp accepted last [ns]
+        self.candidate = []       # stamps of a possible new timeline
+        self.counts = {'stamp_ahead': 0, 'stamp_backwards': 0, 'restarts': 0}
+
+    def present(self, now_ns=None):
+        """
+        Return the receiver's present sample [ns], or None before the first one.
+
+        Parameters
+        ----------
+        now_ns : int, optional
+            The receiver's clock [ns], when it is the stamps' timebase.
+
+        """
+        known = [v for v in (self.last, now_ns) if v is not None]
+        return max(known) if known else None
+
+    def check(self, stamp, now_ns=None):
+        """
+        Classify a stamp and take it as the present when accepted.
+
+        Parameters
+        ----------
+        stamp : int
+            The message's stamp [ns].
+        now_ns : int, optional
+            The receiver's clock [ns] when it is the stamps' timebase (None otherwise).
+
+        Returns
+        -------
+        str
+            ``NEW`` (newer than any accepted), ``REPEAT`` (the last one again), ``RESTART``
+            (the first accepted sample of a new timeline), ``OLD`` or ``AHEAD`` (refused and
+            counted).
+
+        """
+        stamp = int(stamp)
+        present = self.present(now_ns)
+        if present is not None and stamp > present + self.window_ns:
+            self.counts['stamp_ahead'] += 1
+            return AHEAD
+        if self.last is None or stamp > self.last:
+            self.last = stamp
+            self.candidate.clear()
+            return NEW
+        if stamp == self.last:
+            return REPEAT
+        if self._restarted(stamp, now_ns):
+            self.last = stamp
+            self.candidate.clear()
+            self.counts['restarts'] += 1
+            return RESTART
+        self.counts['stamp_backwards'] += 1
+        return OLD
+
+    def _restarted(self, stamp, now_ns):
+        """Tell whether an older stamp starts a new timeline (see the module text)."""
+        if (now_ns is not None and self.last - now_ns > self.window_ns
+                and abs(stamp - now_ns) <= self.window_ns):
+            return True  # the receiver's own clock went back with the stamps
+        c = self.candidate
+        if c and (stamp < c[-1] or stamp - c[-1] > self.window_ns):
+            c.clear()   # not a continuation of the candidate timeline: start over
+        c.append(stamp)
+        return len(c) >= self.follow
+
+    def reset(self):
+        """Forget the present (the next stamp is accepted as the first)."""
+        self.last = None
+        self.candidate.clear()
+
+
+class StampStore:
+    """
+    Items kept by stamp, at most ``size``; the one inserted first is dropped first.
+
+    Parameters
+    ----------
+    size : int
+        Most items kept.
+
+    """
+
+    def __init__(self, size=STORE_SIZE):
+        self.size = max(1, int(size))
+        self.items = OrderedDict()
+        self.dropped = 0
+
+    def put(self, stamp, item):
+        """Keep ``item`` under ``stamp`` [ns] (replacing an item of that stamp)."""
+        self.items.pop(stamp, None)
+        self.items[stamp] = item
+        while len(self.items) > self.size:
+            self.items.popitem(last=False)
+            self.dropped += 1
+
+    def get(self, stamp, default=None):
+        """Return the item of ``stamp`` or ``default``."""
+        return self.items.get(stamp, default)
+
+    def pop(self, stamp, default=None):
+        """Remove and return the item of ``stamp`` (``default`` if absent)."""
+        return self.items.pop(stamp, default)
+
+    def latest(self):
+        """Return the item inserted last, or None."""
+        return next(reversed(self.items.values())) if self.items else None
+
+    def discard(self, predicate):
+        """Drop every item whose stamp satisfies ``predicate(stamp)``."""
+        for stamp in [s for s in self.items if predicate(s)]:
+            del self.items[stamp]
+
+    def clear(self):
+        """Drop every item (not counted)."""
+        self.items.clear()
+
+    def __contains__(self, stamp):
+        return stamp in self.items
+
+    def __len__(self):
+        return len(self.items)
+
+
+def window_gate(timing, period_ns):
+    """
+    Return the ``StampGate`` of a node's loop input for ``timing`` (``realtime``/``lockstep``).
+
+    Parameters
+    ----------
+    timing : str
+        Timing mode.
+    period_ns : int
+        Sample period [ns].
+
+    """
+    slack = REALTIME_SLACK_NS if timing == 'realtime' else 0
+    return StampGate(period_ns, slack_ns=slack)
+
+
+def clock_is_timebase(timing, use_sim_time):
+    """
+    Tell whether a node's clock is the timebase of the loop's stamps.
+
+    Realtime stamps are wall time (the node's clock without sim time); lockstep stamps are
+    the plant's ``/clock`` (the node's clock with sim time).
+    """
+    return (timing == 'realtime') != bool(use_sim_time)
+
+
+def wrench_bound(rate_hz, amplitude_max=None):
+    """
+    Largest |force| [N] or |torque| [N m] accepted on ``disturbance`` at ``rate_hz`` [Hz].
+
+    The largest the disturbance node can be asked for: an impulse of the largest amplitude
+    (``DisturbanceParams.amplitude``, N s) delivered within one sample.
+    """
+    if amplitude_max is None:
+        amplitude_max = _spec_high('amplitude')
+    return float(amplitude_max) * max(1.0, float(rate_hz))
+
+
+def injection_bound():
+    """Largest |sensor injection| accepted [m or rad] (the range of ``injection_amplitude``)."""
+    return float(_spec_high('injection_amplitude'))
+
+
+def _spec_high(name):
+    from ..core.disturbances import DisturbanceParams
+    for field, _default, meta in DisturbanceParams.specs():
+        if field == name:
+            return max(abs(meta['low']), abs(meta['high']))
+    raise KeyError(name)
+
+
+def check_wrench(values, bound):
+    """
+    Return the reason a wrench ``[fx, fy, fz, tx, ty, tz]`` is refused, or None.
+
+    Parameters
+    ----------
+    values : ndarray, shape (6,)
+        Force [N] and torque [N m].
+    bound : float
+        Largest magnitude of a component (``wrench_bound``).
+
+    """
+    largest = np.abs(values).max()
+    if not np.isfinite(largest):
+        return 'wrench is not finite'
+    if largest > bound:
+        return f'wrench component {largest:g} outside [-{bound:g}, {bound:g}]'
+    return None
