@@ -1,5 +1,6 @@
 """The ament_python package layout: what colcon installs and ``ros2 run`` expects."""
 
+import ast
 import configparser
 import os
 import re
@@ -46,6 +47,18 @@ def test_package_xml_is_format_3_ament_python():
     assert {'rclpy', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
             'std_msgs'} <= deps
     assert {e.text for e in root.findall('test_depend')} >= {'ament_flake8', 'ament_pep257'}
+
+
+def test_every_ros_package_the_launch_file_imports_is_an_exec_depend():
+    tree = ast.parse((ROOT / 'launch' / 'amb.launch.py').read_text())
+    imported = {node.module.split('.')[0] for node in ast.walk(tree)
+                if isinstance(node, ast.ImportFrom) and node.module}
+    imported |= {alias.name.split('.')[0] for node in ast.walk(tree)
+                 if isinstance(node, ast.Import) for alias in node.names}
+    ros = imported - set(sys.stdlib_module_names)
+    assert ros >= {'launch', 'launch_ros', 'ament_index_python'}
+    deps = {e.text for e in ET.parse(ROOT / 'package.xml').getroot().findall('exec_depend')}
+    assert ros <= deps, ros - deps
 
 
 @pytest.mark.skipif(shutil.which('colcon') is None, reason="Debian's colcon is not installed")
