@@ -9,6 +9,13 @@ sub-steps, and after every sub-step the backup bearing is applied (``plants.kern
 A unidirectional coil whose flux reaches zero inside a sub-step makes the sub-step halve
 (down to ``1/4096`` of it) until the zero crossing is resolved, so the force impulse of a coil
 being emptied is that of the physical flux, not of the clamped RK4 stages.
+
+A sub-step that is not sound, whose state is not finite or whose rotor went deeper than
+``DEEP_FRACTION`` of the clearance beyond a backup-bearing stop (an input or a rate so large
+that the contact falls between the sub-steps), is halved too (down to ``2**-MAX_RESCUES`` of
+it) and the following sub-steps grow back by doubling; a sub-step still unsound at that length
+takes the safe action (the state before it, coils emptied, rotor at rest on the bearing). A
+normal run never meets either, so its samples are unchanged; ``zoh_step`` reports the rescue.
 """
 
 import numpy as np
@@ -17,6 +24,9 @@ from .jit import inline, njit
 from .plants.kernels import UNIDIRECTIONAL, clamp_flux, in_contact, rhs_of, touchdown
 
 MAX_HALVINGS = 12  # a sub-step is halved at most this often at a flux zero crossing
+MAX_RESCUES = 40   # ... and this often when it is not sound (non-finite, through a stop)
+DEEP_FRACTION = 0.5  # a stop passed by more than this share of the clearance is unsound
+TOUCHED, RESCUED = 1, 2  # codes of zoh_step: touchdown; a sub-step rescued (implies touched)
 
 
 @inline
@@ -101,8 +111,10 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work):
 
     Returns
     -------
-    bool
-        True when the rotor touched the backup bearing during the sample.
+    int
+        0; ``TOUCHED`` when the rotor touched the backup bearing during the sample;
+        ``RESCUED`` when a sub-step was not sound (see the module text) and was sub-stepped
+        or replaced by the safe action.
 
     """
     n = x.size
@@ -111,7 +123,7 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work):
     J, Minv, gravity, gyro, coil, model = pa.J, pa.Minv, pa.gravity, pa.gyro, pa.coil, pa.model
     contact_a, contact_lim = pa.contact_a, pa.contact_lim
     one_way, stops = pa.unidirectional, pa.touchdown
-    touched = False
+    touched = 0
     for s in range(fractions.size):
         span = fractions[s] * dt
         if span <= 0.0:
@@ -123,27 +135,67 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work):
             remaining = h
             sub = h
             halvings = 0
+            rescues = 0
             while remaining > 0.0:
                 sub = min(sub, remaining)
                 trial[:] = x
                 crossed = rk4_step(J, Minv, gravity, gyro, coil, model, speed, frozen, trial,
                                    v, d, sub, k1, k2, k3, k4, tmp, scratch)
+                unsound = _unsound(contact_a, contact_lim, stops, trial)
+                if unsound and rescues < MAX_RESCUES:
+                    sub *= 0.5
+                    rescues += 1
+                    touched = RESCUED
+                    continue
                 if crossed and halvings < MAX_HALVINGS:
                     sub *= 0.5
                     halvings += 1
                     continue
+                if unsound:  # still unsound at the shortest sub-step: the safe action
+                    _safe_state(x, d.size)
+                    trial[:] = x
                 x[:] = trial
                 if one_way:
                     clamp_flux(x, d.size)
                 if stops and in_contact(contact_a, contact_lim, x):  # rare: the impact
                     touchdown(pa, x)
-                    touched = True
+                    touched = max(touched, TOUCHED)
                 remaining -= sub
                 if remaining <= 1e-12 * h:
                     break
-                sub = remaining
+                # after a rescue the sub-steps grow back by doubling, else the rest at once
+                sub = min(2.0 * sub, remaining) if rescues else remaining
                 halvings = 0
+                rescues = 0
     return touched
+
+
+@inline
+def _unsound(contact_a, contact_lim, stops, x):
+    """
+    Tell whether a sub-step's end state ``x`` is not sound.
+
+    Not finite anywhere, or (with the backup bearing) a stop ``a . q >= lim`` passed by more
+    than ``DEEP_FRACTION`` of its clearance ``|lim|``.
+    """
+    for i in range(x.size):
+        if not np.isfinite(x[i]):
+            return True
+    if stops:
+        for i in range(contact_a.shape[0]):
+            s = 0.0
+            for j in range(contact_a.shape[1]):
+                s += contact_a[i, j] * x[j]
+            if s - contact_lim[i] < -DEEP_FRACTION * abs(contact_lim[i]):
+                return True
+    return False
+
+
+@inline
+def _safe_state(x, nd):
+    """Take the safe action on ``x`` in place: velocities and fluxes zero, positions kept."""
+    for i in range(nd, x.size):
+        x[i] = 0.0
 
 
 @njit

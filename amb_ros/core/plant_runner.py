@@ -13,7 +13,7 @@ arrays), and the rotor speed is passed to the kernels as the operating point.
 import numpy as np
 
 from .changes import Staged
-from .integrator import WORK_ROWS, chopper_segments, work_buffer, zoh_step
+from .integrator import RESCUED, WORK_ROWS, chopper_segments, work_buffer, zoh_step
 from .jit import inline
 from .params import ParameterError
 from .plants.base import PlantParams
@@ -21,6 +21,11 @@ from .plants.kernels import G0, GAP_STOP, INV_MU0_AREA, force_of
 from .sensors import SensorModel
 
 AMPLIFIERS = ('linear', 'chopper', 'ideal_force')  # codes 0, 1, 2 of the kernels
+#: Largest voltage a linear amplifier applies when ``v_max`` is 0 ("unlimited") [V]: the
+#: largest amplifier limit the parameters admit (the range of ``v_max``).
+V_PHYSICAL = 1e5
+#: Largest coil force the ideal-force actuator applies [N] (the range of ``output_limit``).
+F_PHYSICAL = 1e7
 
 
 @inline
@@ -77,10 +82,13 @@ def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, step
 
     Returns
     -------
-    touched : bool
-        The rotor touched the backup bearing.
+    touched : int
+        0; ``integrator.TOUCHED``: the rotor touched the backup bearing;
+        ``integrator.RESCUED``: a sub-step was not sound and was sub-stepped or replaced by
+        the safe action (see ``integrator``).
     saturated : bool
-        The amplifier limited the command.
+        The amplifier limited the command (``v_max``, or ``V_PHYSICAL`` / ``F_PHYSICAL``
+        when unlimited), or the command was not finite (then 0 is applied).
 
     """
     nc = command.size
@@ -91,11 +99,19 @@ def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, step
         for c in range(nc):
             applied[c], pending[c] = pending[c], command[c]
     saturated = False
+    for c in range(nc):
+        if not np.isfinite(applied[c]):  # never integrate a non-finite input: 0 V / 0 N
+            applied[c] = 0.0
+            saturated = True
     frozen = amplifier == 2
     if frozen:
         coil = pa.coil
         for c in range(nc):  # the flux that gives the force: F = phi^2 / (mu0 A), Baloh (5)
-            x[2 * nd + c] = np.sqrt(max(applied[c], 0.0) / coil[INV_MU0_AREA, c])
+            f = applied[c]
+            if f > F_PHYSICAL:
+                f = F_PHYSICAL
+                saturated = True
+            x[2 * nd + c] = np.sqrt(max(f, 0.0) / coil[INV_MU0_AREA, c])
         volts[0, :] = 0.0
         fractions[0] = 1.0
         fractions[1:] = 0.0
@@ -105,10 +121,11 @@ def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, step
             if duty[c] >= 1.0 and applied[c] > v_max:
                 saturated = True
     else:
+        limit = v_max if v_max > 0.0 else V_PHYSICAL
         for c in range(nc):
             v = applied[c]
-            if v_max > 0.0 and abs(v) > v_max:
-                v = v_max if v > 0.0 else -v_max
+            if abs(v) > limit:
+                v = limit if v > 0.0 else -limit
                 saturated = True
             volts[0, c] = v
         fractions[0] = 1.0
@@ -140,6 +157,8 @@ class PlantRunner(Staged):
         self.pending_command = np.zeros(plant.ncoil)
         self.touchdown = False
         self.saturated = False
+        self.rescued = False      # the last sample needed a rescued sub-step (integrator)
+        self.rescues = 0
         self.injection = np.zeros(plant.ndof)
         self.sensors = SensorModel(plant, plant.options)
         self._use(plant)
@@ -233,9 +252,12 @@ class PlantRunner(Staged):
         d = (plant.wrench_to_generalized(*wrench) if wrench is not None
              else np.zeros(plant.ndof))
         o = self.options
-        self.touchdown, self.saturated = advance(
+        code, self.saturated = advance(
             plant.arrays, self.speed, self.amplifier, float(o.v_max),
             bool(o.computation_delay), self.x, command, self.pending_command,
             np.asarray(d, dtype=float), self.dt, self.steps, self.volts, self.fractions,
             self.work)
+        self.touchdown = code > 0
+        self.rescued = code >= RESCUED
+        self.rescues += int(self.rescued)
         self.k += 1
