@@ -45,7 +45,12 @@ def _format(value):
 
 
 def print_table(results, out=sys.stdout, names=None):
-    """Print metrics of several bags side by side (one column per bag, or per ``names``)."""
+    """
+    Print metrics of several bags side by side (one column per bag, or per ``names``).
+
+    A metric that could not be computed shows ``n/a``; the reasons follow the table, one line
+    per bag and metric.
+    """
     flats = [_flatten(r) for r in results]
     keys = []
     for flat in flats:
@@ -55,8 +60,35 @@ def print_table(results, out=sys.stdout, names=None):
     cols = [max(12, len(n) + 2) for n in names]
     print(''.ljust(width) + ''.join(n.rjust(c) for n, c in zip(names, cols)), file=out)
     for key in keys:
-        row = ''.join(_format(f.get(key)).rjust(c) for f, c in zip(flats, cols))
-        print(key.ljust(width) + row, file=out)
+        cells = []
+        for flat, result, c in zip(flats, results, cols):
+            value = flat.get(key)
+            missing = value is None and key in (result.get('unavailable') or {})
+            cells.append(('n/a' if missing else _format(value)).rjust(c))
+        print(key.ljust(width) + ''.join(cells), file=out)
+    for name, result in zip(names, results):
+        for key, why in (result.get('unavailable') or {}).items():
+            print(f'n/a {key} ({name}): {why}', file=out)
+
+
+def rig_overrides(items):
+    """
+    Parse ``rig.<name>:=value`` options into rig constants.
+
+    Raises
+    ------
+    ParameterError
+        For an item of another form.
+
+    """
+    from ..core.scenario import parse_value
+    rig = {}
+    for item in items:
+        key, sep, value = item.partition(':=')
+        if not sep or not key.startswith('rig.') or key.count('.') != 1 or key == 'rig.':
+            raise ParameterError(f'override {item!r} is not of the form rig.<name>:=value')
+        rig[key[4:]] = parse_value(value)
+    return rig
 
 
 def cmd_scenarios(args):
@@ -87,7 +119,8 @@ def cmd_sim(args):
     print(f'simulated {simulated:.3g} s of {scenario.name} in {elapsed:.3g} s '
           f'(real-time factor {simulated / elapsed:.3g})', file=sys.stderr)
     options = scenario.plant_options()
-    metadata = {'v_max': options.v_max, 'rig': scenario.rig('plant')}
+    metadata = {'v_max': options.v_max, 'rig': scenario.rig('plant'),
+                'overrides': list(args.param), 'events': [list(e) for e in args.at]}
     if args.no_bag:  # the metrics of the recording itself
         from ..core.metrics import analyze
         run.custom.update(metadata)
@@ -118,14 +151,15 @@ def report(bag, title, args):
     if args.no_plot:
         print(f'bag: {bag}', file=sys.stderr)
     else:
-        from .report import overview
-        page = overview(data, bag.parent / f'{bag.name}_report' / 'overview.png', title)
-        print(f'bag: {bag}\nreport: {page}', file=sys.stderr)
+        from .report import report_pages
+        pages = report_pages(data, bag.parent / f'{bag.name}_report', title)
+        print(f'bag: {bag}\nreport: {", ".join(str(p) for p in pages)}', file=sys.stderr)
     return 0
 
 
 def cmd_analyze(args):
     from ..core.metrics import analyze
+    rig = rig_overrides(args.param)
     results, datasets = [], []
     for path in args.bags:
         try:
@@ -133,13 +167,13 @@ def cmd_analyze(args):
         except BagError as err:
             return _fail('analyze', err)
         try:
-            result = analyze(data)
+            result = analyze(data, args.model, rig)
         except (ParameterError, ValueError) as err:
             return _fail('analyze', f'{path}: {err}')
         if 'error' in result:
             return _fail('analyze', '; '.join([f'{path}: {result["error"]}'] + data.skipped))
-        for note in data.skipped:
-            print(f'amb analyze: skipped {note}', file=sys.stderr)
+        if data.skipped:
+            print(f'amb analyze: {path}: skipped {"; ".join(data.skipped)}', file=sys.stderr)
         results.append(result)
         datasets.append(data)
     if args.json:
@@ -153,14 +187,19 @@ def cmd_analyze(args):
             folder = Path(args.csv) / Path(data.path).name if len(datasets) > 1 else args.csv
             export_csv(data, folder)
     if args.plot:
-        from .report import comparison, overview
+        from .report import comparison_pages, report_pages
         for data in datasets:
-            page = overview(data, Path(f'{data.path}_report') / 'overview.png')
-            print(f'report: {page}', file=sys.stderr)
+            pages = report_pages(data, Path(f'{data.path}_report'), model=args.model, rig=rig)
+            print(f'report: {", ".join(str(p) for p in pages)}', file=sys.stderr)
         if len(datasets) > 1:
-            page = comparison(datasets, Path(f'{datasets[0].path}_report') / 'comparison.png')
+            page = comparison_pages(datasets, Path(f'{datasets[0].path}_report'))
             print(f'report: {page}', file=sys.stderr)
     return 0
+
+
+def cmd_info(args):
+    from .info import main as info_main
+    return info_main(args)
 
 
 def cmd_bench(args):
@@ -196,6 +235,26 @@ def cmd_param(args):
     return param_main(args)
 
 
+def _metrics_help():
+    from ..core.metrics import METRICS
+    width = max(len(k) for k in METRICS) + 2
+    lines = ['metrics (unit, meaning):']
+    lines += [f'  {k.ljust(width)}[{unit}] {text}' if unit else f'  {k.ljust(width)}{text}'
+              for k, (unit, text) in METRICS.items()]
+    return '\n'.join(lines)
+
+
+METRICS_EPILOG = '<the metrics table>'
+
+
+class _MetricsHelp(argparse.RawTextHelpFormatter):
+    """Help formatter that writes the metrics table only when the help is printed."""
+
+    def add_text(self, text):
+        """Add a text block; the epilog placeholder becomes the metrics table."""
+        super().add_text(_metrics_help() if text == METRICS_EPILOG else text)
+
+
 def build_parser():
     """Build the argument parser of ``amb``."""
     parser = argparse.ArgumentParser(prog='amb', description='amb_ros tools')
@@ -229,12 +288,27 @@ def build_parser():
             p.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: a free one)')
         p.set_defaults(func=func)
 
-    p = sub.add_parser('analyze', help='metrics of bags, side by side')
-    p.add_argument('bags', nargs='+')
-    p.add_argument('--json', action='store_true')
-    p.add_argument('--plot', action='store_true')
-    p.add_argument('--csv', metavar='DIR')
+    p = sub.add_parser('analyze', help='metrics of bags, side by side',
+                       description='Metrics of one or more bags (of amb or any other tool), '
+                                   'side by side. The rig comes from the bag\'s custom data, '
+                                   'else header.frame_id, else the joint names; metrics that '
+                                   'need a rig and cannot have one say why.',
+                       epilog=METRICS_EPILOG, formatter_class=_MetricsHelp)
+    p.add_argument('bags', nargs='+', help='bag folders (mcap or sqlite3)')
+    p.add_argument('--json', action='store_true', help='one JSON object per bag')
+    p.add_argument('--plot', action='store_true',
+                   help='write the report pages to <bag>_report/ (overview, orbit, psd, '
+                        'effort; comparison with several bags)')
+    p.add_argument('--csv', metavar='DIR', help='export every topic as CSV (units in headers)')
+    p.add_argument('--model', help='rig to use instead of the one the bag names')
+    p.add_argument('-p', dest='param', action='append', default=[],
+                   metavar='rig.NAME:=VALUE', help='rig constant override (repeatable)')
     p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser('info', help='what ros2 bag info prints, plus the run\'s custom data')
+    p.add_argument('bag', help='bag folder')
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+    p.set_defaults(func=cmd_info)
 
     p = sub.add_parser('param', help='parameters of a running node (as ros2 param)')
     p.add_argument('verb', choices=('list', 'get', 'set', 'describe', 'dump', 'load'),
@@ -248,11 +322,13 @@ def build_parser():
     p.set_defaults(func=cmd_param)
 
     p = sub.add_parser('replay', help='run a bag\'s measurements through another law')
-    p.add_argument('bag')
-    p.add_argument('--law', required=True)
+    p.add_argument('bag', help='bag folder with sensors and voltage')
+    p.add_argument('--law', required=True, help='law to replay (see amb scenarios / README)')
     p.add_argument('--out', help='new bag folder (default <bag>_replay_<law>)')
     p.add_argument('-p', dest='param', action='append', default=[],
-                   metavar='NODE.PARAM:=VALUE', help='parameter override')
+                   metavar='NODE.PARAM:=VALUE',
+                   help='parameter override, on top of the scenario and the overrides the '
+                        'bag recorded')
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser('recover', help='rebuild a killed mcap recording into a bag')

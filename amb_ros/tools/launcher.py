@@ -88,15 +88,15 @@ def stop(process, timeout=5.0):
     return process.returncode
 
 
-def annotate_bag(bag, scenario, timing):
-    """Add the run's model, scenario, timing, rig and supply to the bag's custom data."""
+def annotate_bag(bag, scenario, timing, overrides=()):
+    """Add the run's model, scenario, timing, rig, supply and overrides to the custom data."""
     meta = Path(bag) / 'metadata.yaml'
     info = yaml.safe_load(meta.read_text())
     custom = info['rosbag2_bagfile_information'].setdefault('custom_data', {}) or {}
     for key, value in {'model': scenario.model(), 'scenario': scenario.name,
                        'rate_hz': scenario.rate_hz(), 'rig': scenario.rig('plant'),
                        'v_max': scenario.plant_options().v_max, 'timing': timing,
-                       'source': 'amb run'}.items():
+                       'source': 'amb run', 'overrides': list(overrides)}.items():
         custom[f'amb_ros.{key}'] = json.dumps(value)
     info['rosbag2_bagfile_information']['custom_data'] = custom
     meta.write_text(yaml.safe_dump(info))
@@ -173,5 +173,5 @@ def run_network(args):
     failed = {n: c for n, c in codes.items() if c not in (0, -2, 130)}
     if failed or not (bag / 'metadata.yaml').exists():
         raise ValueError(f'node(s) failed: {failed}; see the logs in {log_dir}')
-    annotate_bag(bag, scenario, timing)
+    annotate_bag(bag, scenario, timing, args.param)
     return report(bag, scenario.name, args)

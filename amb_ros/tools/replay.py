@@ -2,7 +2,9 @@
 ``amb replay BAG --law LAW``: what another law would have commanded on these measurements.
 
 The recorded ``sensors`` run open loop through the flux estimator and the chosen law (gains
-and estimator settings from the bag's scenario, ``-p`` overrides on top); the new bag holds the
+and estimator settings from the bag's scenario with the overrides the run was made with, which
+``amb sim`` and ``amb run`` store in the bag, and ``-p`` overrides on top; the scripted changes
+of ``--at`` are not replayed); the new bag holds the
 recorded topics and the replayed command on ``controller/shadow/<law>`` next to the recorded
 ``voltage``, so ``amb analyze`` compares the two (``shadow_rms_difference``).
 """
@@ -19,6 +21,7 @@ from ..core.bag.reader import BagError, read_bag
 from ..core.bag.writer import open_writer, typestore
 from ..core.controller_core import ControllerCore
 from ..core.estimators import EstimatorParams, FluxEstimator
+from ..core.metrics import find_model
 from ..core.plants import make_plant
 from ..core.scenario import Scenario
 from ..core.signals import Measurement
@@ -35,7 +38,8 @@ def replay(data, law, overrides=()):
     law : str
         Law to replay.
     overrides : sequence of str
-        ``node.param:=value`` on top of the bag's scenario.
+        ``node.param:=value`` on top of the bag's scenario and of the overrides the run was
+        made with (the custom data ``overrides``).
 
     Returns
     -------
@@ -49,12 +53,14 @@ def replay(data, law, overrides=()):
     sensors, voltage = data.joint(T.SENSORS), data.joint(T.VOLTAGE)
     if sensors is None or voltage is None or not len(sensors):
         raise BagError(f'{data.path}: replay needs the sensors and voltage topics')
-    model = data.custom.get('model') or sensors.frame_id
+    model, _ = find_model(data)
+    if model is None:
+        raise BagError(f'{data.path}: no rig in the custom data, frame_id or joint names')
     name = data.custom.get('scenario')
     scenario = Scenario.load(name) if name else Scenario('bag', {'/**': {'ros__parameters': {
         'model': model}}})
-    scenario.override([f'controller.law:={law}', 'controller.shadow_laws:=[]',
-                       *overrides])
+    scenario.override([*(data.custom.get('overrides') or ()), f'controller.law:={law}',
+                       'controller.shadow_laws:=[]', *overrides])
     period = int(np.median(np.diff(sensors.stamp_ns))) if len(sensors) > 1 else 10**6
     plant = make_plant(model, data.custom.get('rig') or scenario.rig('controller'))
     params, gains = scenario.controller_params()
