@@ -167,8 +167,9 @@ def test_csv_has_one_column_per_named_channel(run_scenario, tmp_path):
     bag = write_recording(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'bag')
     files = {p.name: p for p in export_csv(read_bag(bag), tmp_path / 'csv')}
     header = files['sensors.csv'].read_text().splitlines()[0].split(',')
-    assert header == ['stamp_s', 'bag_time_s', 'A1.position', 'A2.position', 'A1.velocity',
-                      'A2.velocity', 'A1.effort', 'A2.effort']
+    assert header == ['stamp [s]', 'bag_time [s]', 'A1.position [m]', 'A2.position [m]',
+                      'A1.velocity [m/s]', 'A2.velocity [m/s]', 'A1.effort [A]',
+                      'A2.effort [A]']
     rows = np.loadtxt(files['sensors.csv'], delimiter=',', skiprows=1)
     assert rows.shape == (100, 8)
 
