@@ -267,10 +267,12 @@ def build_parser():
                              ('run', cmd_run, 'every node as its own process')):
         p = sub.add_parser(name, help=text)
         p.add_argument('scenario', nargs='?' if name == 'run' else None,
-                       default='baloh_beam_product_sine' if name == 'run' else None)
+                       default='baloh_beam_product_sine' if name == 'run' else None,
+                       help='scenario name (amb scenarios) or YAML file')
         p.add_argument('--duration', type=float, help='run length [s]')
         p.add_argument('--bag', help='bag folder to write (default runs/<scenario>_<time>)')
-        p.add_argument('--storage', default='mcap', choices=('mcap', 'sqlite3'))
+        p.add_argument('--storage', default='mcap', choices=('mcap', 'sqlite3'),
+                       help='rosbag2 storage plugin of the bag (default mcap)')
         p.add_argument('-p', dest='param', action='append', default=[],
                        metavar='NODE.PARAM:=VALUE', help='parameter override')
         p.add_argument('--json', action='store_true', help='print the metrics as JSON')
@@ -284,7 +286,9 @@ def build_parser():
                                 'that sample as a parameter set on the running node '
                                 '(repeatable)')
         else:
-            p.add_argument('--timing', choices=('realtime', 'lockstep'))
+            p.add_argument('--timing', choices=('realtime', 'lockstep'),
+                           help='plant paced by the wall clock, or waiting for every '
+                                'voltage (default: the scenario\'s)')
             p.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: a free one)')
         p.set_defaults(func=func)
 
@@ -332,7 +336,7 @@ def build_parser():
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser('recover', help='rebuild a killed mcap recording into a bag')
-    p.add_argument('bag')
+    p.add_argument('bag', help='folder of the killed recording (mcap file, no metadata)')
     p.add_argument('--out', help='new bag folder (default <bag>_recovered)')
     p.set_defaults(func=cmd_recover)
 
