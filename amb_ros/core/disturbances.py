@@ -5,7 +5,10 @@ Kinds (``DISTURBANCES``): none, step, impulse, sine (e.g. Baloh et al.'s 0.8 N m
 chirp (linear swept sine from ``frequency`` to ``frequency_end`` over ``duration``), noise
 (seeded white noise through a first-order low-pass of ``bandwidth``), unbalance (a force of
 ``amplitude`` rotating at ``frequency`` in the y-z plane, i.e. synchronous unbalance
-``m e Omega^2`` at the rotor speed). Each is active from ``start_time`` for ``duration``
+``m e Omega^2`` at the rotor speed). The sensor injection also takes ``multisine``: every
+harmonic ``k f0`` of ``injection_frequency`` up to ``frequency_end``, Schroeder phases
+``-pi k (k - 1) / K`` (low crest factor), each line of amplitude ``A / sqrt(K)`` (the rms of a
+sine of amplitude A); periodic in ``1 / f0``. Each is active from ``start_time`` for ``duration``
 (0 = for ever) and is evaluated at the sample time, then held over the sample.
 """
 
@@ -36,7 +39,8 @@ class DisturbanceParams(Params):
     duration: float = param(0.0, 's', 0.0, 1e6, 'how long it lasts (0 = for ever)')
     seed: int = param(1, '', 0, 2**31 - 1, 'noise seed')
     injection_kind: str = param('none', '', description='sensor-side excitation',
-                                choices=('none', 'step', 'sine', 'chirp', 'noise'))
+                                choices=('none', 'step', 'sine', 'chirp', 'noise',
+                                         'multisine'))
     injection_dof: int = param(0, '', 0, 5, 'index of the DOF whose measurement is excited')
     injection_amplitude: float = param(0.0, 'm or rad', -1e-2, 1e-2, 'excitation amplitude')
     injection_frequency: float = param(10.0, 'Hz', 0.0, 1e5, 'excitation frequency')
@@ -74,7 +78,35 @@ def waveform(kind, t, amplitude, frequency, frequency_end, duration, dt, noise):
         return amplitude * np.sin(2.0 * np.pi * (frequency * t + 0.5 * rate * t * t))
     if kind == 'noise':
         return amplitude * noise
+    if kind == 'multisine':
+        return multisine(t, amplitude, frequency, frequency_end)
     return np.zeros(t.shape)
+
+
+def multisine(t, amplitude, f0, f_end):
+    """
+    Schroeder-phased multisine on every harmonic of ``f0`` up to ``f_end``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Time since the start [s].
+    amplitude : float
+        rms of the sum times sqrt(2) (each of the K lines has amplitude ``amplitude / sqrt(K)``).
+    f0, f_end : float
+        Line spacing and highest line [Hz].
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    """
+    count = int(math.floor(f_end / f0 + 1e-9)) if f0 > 0.0 else 0
+    out = np.zeros(t.shape)
+    for k in range(1, count + 1):
+        phase = -math.pi * k * (k - 1) / count  # Schroeder (1970)
+        out += np.sin(2.0 * np.pi * k * f0 * t + phase)
+    return out * (amplitude / math.sqrt(count)) if count else out
 
 
 class DisturbanceGenerator(Staged):

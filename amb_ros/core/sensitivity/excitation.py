@@ -1,0 +1,226 @@
+"""
+Excitation plans for the sensor injection: stepped sine, multisine, chirp.
+
+Every plan is expressed with the disturbance generator's ``injection_*`` parameters (and, for
+the stepped sine, scripted changes of them), so the same plan runs in ``amb sim`` and through
+the node network. Sample-exact periodicity: a stepped-sine line has ``m`` cycles in ``W``
+samples (``f = m rate / W``), and each line lasts a whole number of its windows, so the sine
+ends at phase 0 where the next one starts (no jump); a multisine's base frequency is
+``rate / P`` with ``P`` samples per period.
+"""
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+SIGNALS = ('stepped_sine', 'multisine', 'chirp')
+
+
+@dataclass
+class Plan:
+    """
+    A measurement on one DOF: what to inject and which samples to evaluate.
+
+    Attributes
+    ----------
+    signal : str
+        One of ``SIGNALS``.
+    rate_hz : float
+        Control rate [Hz].
+    samples : int
+        Run length [samples].
+    overrides : list of str
+        ``disturbance.injection_*:=value`` overrides of the scenario (DOF index not set).
+    events : list of (float, str)
+        Scripted changes ``(rig time [s], 'disturbance.param:=value')`` (stepped sine).
+    windows : list of (int, int, int)
+        Stepped sine: first sample, sample count, cycles per evaluated window.
+    start : int
+        Broadband: first evaluated sample.
+    nperseg : int
+        Broadband: Welch segment [samples].
+    periodic : bool
+        Broadband: the excitation repeats every ``nperseg`` samples.
+    frequencies : ndarray
+        Stepped sine: line frequencies [Hz]; multisine: the excited lines [Hz].
+
+    """
+
+    signal: str
+    rate_hz: float
+    samples: int
+    overrides: list = field(default_factory=list)
+    events: list = field(default_factory=list)
+    windows: list = field(default_factory=list)
+    start: int = 0
+    nperseg: int = 0
+    periodic: bool = False
+    frequencies: np.ndarray = None
+
+    @property
+    def duration(self):
+        """Run length [s]."""
+        return self.samples / self.rate_hz
+
+
+def _check_band(band, rate_hz):
+    f1, f2 = float(band[0]), float(band[1])
+    nyquist = 0.5 * rate_hz
+    if not (0.0 < f1 < f2):
+        raise ValueError(f'band {f1:g} .. {f2:g} Hz: need 0 < F1 < F2')
+    if f2 >= nyquist:
+        raise ValueError(f'band end {f2:g} Hz is not below the Nyquist frequency '
+                         f'{nyquist:g} Hz')
+    return f1, f2
+
+
+def stepped_sine(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, cycles=2,
+                 window_min=0.02, settle_windows=1, lines=None):
+    """
+    Plan a stepped sine over ``band``: a line every ``resolution`` Hz (or the ``lines``).
+
+    Each line: ``settle_windows`` windows to settle, then one evaluated window of ``m``
+    cycles (``m >= cycles``, window >= ``window_min`` s). The injection starts after
+    ``lead_in`` s with the loop settled.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Control rate [Hz].
+    band : (float, float)
+        First and last line [Hz].
+    amplitude : float
+        Sine amplitude [m or rad].
+    resolution : float
+        Line spacing [Hz].
+    lead_in : float
+        Quiet time before the first line [s].
+    cycles : int
+        Least cycles per evaluated window.
+    window_min : float
+        Least evaluated window [s].
+    settle_windows : int
+        Windows of settling before the evaluated one.
+    lines : array_like, optional
+        Target line frequencies [Hz] (instead of the resolution grid).
+
+    Returns
+    -------
+    Plan
+
+    """
+    f1, f2 = _check_band(band, rate_hz)
+    if lines is None:
+        targets = np.arange(f1, f2 + 0.5 * resolution, resolution)
+    else:
+        targets = np.asarray(lines, dtype=float)
+    k = int(round(lead_in * rate_hz))
+    windows, events, freqs = [], [], []
+    for target in targets:
+        m = max(int(cycles), int(math.ceil(window_min * target)))
+        width = int(round(m * rate_hz / target))
+        f = m * rate_hz / width
+        when = k / rate_hz
+        events.append((when, f'disturbance.injection_frequency:={float(f)!r}'))
+        events.append((when, f'disturbance.start_time:={when!r}'))
+        k += settle_windows * width
+        windows.append((k, width, m))
+        freqs.append(f)
+        k += width
+    overrides = ['disturbance.injection_kind:=sine',
+                 f'disturbance.injection_amplitude:={float(amplitude)!r}',
+                 f'disturbance.injection_frequency:={float(freqs[0])!r}',
+                 f'disturbance.start_time:={lead_in!r}', 'disturbance.duration:=0.0']
+    return Plan('stepped_sine', rate_hz, k, overrides, events, windows,
+                frequencies=np.array(freqs))
+
+
+def multisine(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, periods=4,
+              settle_periods=1):
+    """
+    Periodic multisine on every multiple of ``f0 ~ resolution`` up to the band end.
+
+    ``f0 = rate / P`` with ``P = round(rate / resolution)`` samples per period; evaluated over
+    ``periods`` periods after ``settle_periods``, one Welch segment per period.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Control rate [Hz].
+    band : (float, float)
+        Band [Hz]; the lines run from f0 to the band end (those below F1 are excited too
+        but not reported).
+    amplitude : float
+        ``sqrt(2)`` times the rms of the sum [m or rad].
+    resolution : float
+        Line spacing [Hz].
+    lead_in : float
+        Quiet time before the excitation [s].
+    periods, settle_periods : int
+        Evaluated and settling periods.
+
+    Returns
+    -------
+    Plan
+
+    """
+    _, f2 = _check_band(band, rate_hz)
+    period = int(round(rate_hz / resolution))
+    f0 = rate_hz / period
+    k0 = int(round(lead_in * rate_hz))
+    start = k0 + settle_periods * period
+    count = int(math.floor(f2 / f0 + 1e-9))
+    overrides = ['disturbance.injection_kind:=multisine',
+                 f'disturbance.injection_amplitude:={float(amplitude)!r}',
+                 f'disturbance.injection_frequency:={f0!r}',
+                 f'disturbance.frequency_end:={count * f0 * (1 + 1e-12)!r}',
+                 f'disturbance.start_time:={k0 / rate_hz!r}', 'disturbance.duration:=0.0']
+    return Plan('multisine', rate_hz, start + periods * period, overrides, start=start,
+                nperseg=period, periodic=True, frequencies=f0 * np.arange(1, count + 1))
+
+
+def chirp(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, sweep=4.0):
+    """
+    One linear sweep over ``band`` in ``sweep`` s, Welch segments of ``1 / resolution`` s.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Control rate [Hz].
+    band : (float, float)
+        Start and end frequency [Hz].
+    amplitude : float
+        Sine amplitude [m or rad].
+    resolution : float
+        Welch resolution [Hz].
+    lead_in : float
+        Quiet time before the sweep [s].
+    sweep : float
+        Sweep time [s].
+
+    Returns
+    -------
+    Plan
+
+    """
+    f1, f2 = _check_band(band, rate_hz)
+    k0 = int(round(lead_in * rate_hz))
+    n = int(round(sweep * rate_hz))
+    nperseg = min(n, int(round(rate_hz / resolution)))
+    overrides = ['disturbance.injection_kind:=chirp',
+                 f'disturbance.injection_amplitude:={float(amplitude)!r}',
+                 f'disturbance.injection_frequency:={f1!r}',
+                 f'disturbance.frequency_end:={f2!r}',
+                 f'disturbance.start_time:={k0 / rate_hz!r}',
+                 f'disturbance.duration:={n / rate_hz!r}']
+    return Plan('chirp', rate_hz, k0 + n, overrides, start=k0, nperseg=nperseg,
+                periodic=False)
+
+
+def make_plan(signal, rate_hz, band, amplitude, resolution=1.0, **options):
+    """Build the plan of ``signal`` (one of ``SIGNALS``); see the functions of each."""
+    if signal not in SIGNALS:
+        raise ValueError(f'unknown signal {signal!r}; signals: {", ".join(SIGNALS)}')
+    return {'stepped_sine': stepped_sine, 'multisine': multisine,
+            'chirp': chirp}[signal](rate_hz, band, amplitude, resolution, **options)
