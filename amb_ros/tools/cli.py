@@ -345,6 +345,8 @@ def build_parser():
     p.add_argument('--only', action='append', default=[],
                    help='sections: sim, laws, bag, analyze, network')
     p.set_defaults(func=cmd_bench)
+    from .sensitivity import add_parser as add_sensitivity
+    add_sensitivity(sub)
     return parser
 
 

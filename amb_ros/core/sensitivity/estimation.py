@@ -205,7 +205,7 @@ def margins(f, go):
 def summarize(dof, f, gs, coherence, limits=ZONE_LIMITS, min_coherence=MIN_COHERENCE,
               extra=None):
     """
-    Result of one DOF: the retained lines, Gs/Go/Gc, peak, zone and margins.
+    Summarize one DOF: the retained lines, Gs/Go/Gc, peak, zone and margins.
 
     Parameters
     ----------

@@ -137,7 +137,8 @@ def run_plan(scenario, plan, dof_index, extra=()):
 
 
 def measure(scenario, dof_index, signal='stepped_sine', band=(1.0, 100.0), amplitude=1e-6,
-            resolution=1.0, limits=est.ZONE_LIMITS, check_linearity=True, **options):
+            resolution=1.0, limits=est.ZONE_LIMITS, check_linearity=True, recording=False,
+            **options):
     """
     Measure the sensitivity of one DOF of a scenario in process.
 
@@ -160,13 +161,16 @@ def measure(scenario, dof_index, signal='stepped_sine', band=(1.0, 100.0), ampli
     check_linearity : bool
         Repeat at half the amplitude and report the largest |Gs| difference [dB] over the
         lines retained in both (``linearity_db``).
+    recording : bool
+        Return the recording of the measurement too.
     **options
         Passed to the plan (e.g. ``lines``, ``periods``).
 
     Returns
     -------
     dict
-        ``estimation.summarize`` of the DOF, plus ``linearity_db``, ``amplitude``, ``signal``.
+        ``estimation.summarize`` of the DOF, plus ``linearity_db``, ``amplitude``, ``signal``
+        (and the Recording, with ``recording``).
 
     """
     from ..plants import make_plant
@@ -189,4 +193,4 @@ def measure(scenario, dof_index, signal='stepped_sine', band=(1.0, 100.0), ampli
             diff = (np.array(result['sensitivity_db'])[a]
                     - np.array(other['sensitivity_db'])[b])
             result['linearity_db'] = float(np.max(np.abs(diff)))
-    return result
+    return (result, rec) if recording else result

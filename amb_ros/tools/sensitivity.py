@@ -1,0 +1,423 @@
+"""
+``amb sensitivity``: ISO 14839-3 sensitivity of a scenario's loop, or of a recorded injection.
+
+``amb sensitivity SCENARIO`` excites each selected DOF in turn at the sensor summing point
+(in process with ``amb sim``, or through the lockstep node network with ``--network``),
+records each run in a bag under ``--out`` and estimates Gs, Go and Gc with the coherence, the
+peak |Gs|, the zone and the margins; on a PID loop the analytic sensitivity of the linearized
+sampled loop is computed beside it. ``amb sensitivity BAG`` analyzes a recorded injection
+(``sensor_injection`` and ``sensors``), from amb or any other tool.
+"""
+
+import argparse
+import contextlib
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..core.params import ParameterError
+from ..core.sensitivity import estimation as est
+from ..core.sensitivity.excitation import SIGNALS, Plan, make_plan
+from ..core.sensitivity.measurement import (BASE_OVERRIDES, evaluate, measure, overridden,
+                                            signals)
+
+PLAN_KEY = 'sensitivity_plan'
+
+
+def _fail(message):
+    print(f'amb sensitivity: error: {message}', file=sys.stderr)
+    return 2
+
+
+def default_band(scenario):
+    """
+    Band of a scenario [Hz]: 1 Hz to ten times the loop's bandwidth, below 0.4 of the rate.
+
+    The bandwidth is the PID's target natural frequency, else the fastest designed pole of
+    the law (``poles`` gains), else 50 Hz.
+    """
+    params, gains = scenario.controller_params()
+    law = params.law
+    own = gains.get(law, {})
+    if law == 'pid':
+        from ..core.laws.pid import PidGains
+        omega = float(own.get('omega', PidGains().omega))
+    else:
+        from ..core.laws import LAWS
+        defaults = LAWS[law].Gains()
+        poles = own.get('poles', getattr(defaults, 'poles', None)) or own.get(
+            'translation_poles', getattr(defaults, 'translation_poles', None))
+        omega = max(abs(float(p)) for p in poles) if poles else 2.0 * math.pi * 50.0
+    top = min(10.0 * omega / (2.0 * math.pi), 0.4 * scenario.rate_hz())
+    return 1.0, float(max(2.0, round(top)))
+
+
+def _plan_dict(plan, dof_index, amplitude):
+    return {'signal': plan.signal, 'rate_hz': plan.rate_hz, 'samples': plan.samples,
+            'windows': [list(map(int, w)) for w in plan.windows], 'start': plan.start,
+            'nperseg': plan.nperseg, 'periodic': plan.periodic,
+            'frequencies': (None if plan.frequencies is None
+                            else [float(f) for f in plan.frequencies]),
+            'dof_index': dof_index, 'amplitude': amplitude}
+
+
+def _plan_from(d):
+    return Plan(d['signal'], float(d['rate_hz']), int(d['samples']),
+                windows=[tuple(w) for w in d['windows']], start=int(d['start']),
+                nperseg=int(d['nperseg']), periodic=bool(d['periodic']),
+                frequencies=None if d['frequencies'] is None else np.array(d['frequencies']))
+
+
+def detect_plan(e, rate_hz, resolution):
+    """
+    Plan the evaluation of a recorded excitation of unknown origin.
+
+    A periodic excitation (it repeats to 1e-9 of its peak after its start) is evaluated one
+    period per segment with a rectangular window, skipping the first period; else Welch
+    with a Hann window of ``1 / resolution`` s.
+
+    Parameters
+    ----------
+    e : ndarray, shape (n,)
+        Excitation.
+    rate_hz : float
+        Sample rate [Hz].
+    resolution : float
+        Welch resolution of a non-periodic excitation [Hz].
+
+    Returns
+    -------
+    Plan
+
+    """
+    n = e.size
+    active = np.flatnonzero(np.abs(e) > 0.0)
+    if active.size == 0:
+        raise ValueError('the excitation is zero throughout')
+    start = int(active[0])
+    rest = e[start:]
+    tol = 1e-9 * float(np.max(np.abs(rest)))
+    head = min(8, rest.size // 3)
+    candidates = np.flatnonzero(np.abs(rest[1:rest.size // 3 + 1] - rest[0]) <= tol) + 1
+    for period in candidates:  # the shortest lag at which the whole record repeats
+        period = int(period)
+        if np.max(np.abs(rest[period:period + head] - rest[:head])) > tol:
+            continue
+        if np.max(np.abs(rest[period:] - rest[:-period])) <= tol:
+            count = (rest.size - period) // period
+            if count < 2:
+                break
+            first = start + period
+            f = np.fft.rfftfreq(period, 1.0 / rate_hz)
+            lines = np.abs(np.fft.rfft(rest[:period]))
+            excited = f[(lines > 1e-6 * lines.max()) & (f > 0.0)]
+            return Plan('multisine', rate_hz, first + count * period, start=first,
+                        nperseg=period, periodic=True, frequencies=excited)
+    nperseg = min(n - start, int(round(rate_hz / resolution)))
+    return Plan('chirp', rate_hz, n, start=start, nperseg=nperseg, periodic=False)
+
+
+def _with_theory(result, scenario, dof_index):
+    """Add the analytic Gs of a PID loop at the retained lines (and the largest difference)."""
+    from ..core.sensitivity.theory import sensitivity
+    f = np.array(result['frequency_hz'])
+    if f.size == 0:
+        return result
+    th, radius = sensitivity(scenario, f, dof_index)
+    theory_db = est.db(th)
+    result['theory_db'] = theory_db.tolist()
+    result['theory_difference_db_max'] = float(np.max(np.abs(
+        np.array(result['sensitivity_db']) - theory_db)))
+    result['theory_pole_radius'] = radius
+    return result
+
+
+def _network_run(name, overrides, duration, bag):
+    """Run the lockstep node network of a scenario into ``bag``; return the Recording."""
+    from ..core.bag.reader import read_bag
+    from .launcher import run_network
+    args = argparse.Namespace(scenario=name, param=list(overrides), timing='lockstep',
+                              duration=duration, bag=str(bag), storage='mcap', domain=None,
+                              json=True, no_plot=True)
+    with contextlib.redirect_stdout(sys.stderr):
+        code = run_network(args)
+    if code:
+        raise ValueError(f'the network run of {name} failed (exit {code})')
+    return read_bag(bag)
+
+
+def measure_scenario(args, scenario, out):
+    """Measure every selected DOF of a scenario; return the results per DOF."""
+    from ..core.bag.writer import write_recording
+    from ..core.plants import make_plant
+    plant = make_plant(scenario.model(), scenario.rig('plant'))
+    dofs = args.dof or list(plant.DOFS)
+    unknown = [d for d in dofs if d not in plant.DOFS]
+    if unknown:
+        raise ValueError(f'unknown DOF(s) {", ".join(unknown)}; {scenario.model()} has '
+                         f'{", ".join(plant.DOFS)}')
+    band = tuple(args.band) if args.band else default_band(scenario)
+    signal = args.signal or ('multisine' if args.network else 'stepped_sine')
+    if args.network and signal == 'stepped_sine':
+        raise ValueError('--network needs a multisine or chirp (a stepped sine is a series '
+                         'of timed parameter changes the network cannot take exactly)')
+    law = scenario.controller_params()[0].law
+    results = []
+    for name in dofs:
+        j = plant.DOFS.index(name)
+        amplitude = (args.amplitude if args.amplitude is not None
+                     else 0.02 * float(np.atleast_1d(plant.clearance_box())[j]))
+        plan = make_plan(signal, scenario.rate_hz(), band, amplitude, args.resolution)
+        bag = out / name
+        if bag.exists():
+            raise ValueError(f'bag {bag} already exists')
+        meta = {PLAN_KEY: _plan_dict(plan, j, amplitude)}
+        if args.network:
+            overrides = (list(args.param) + list(BASE_OVERRIDES) + list(plan.overrides)
+                         + [f'disturbance.injection_dof:={j}'])
+            rec = _network_run(scenario.name, overrides, plan.duration, bag)
+            e, vi = signals(rec, j, plant)
+            result = evaluate(plan, e, vi, name, band, tuple(args.zones), args.min_coherence)
+            result.update(signal=signal, amplitude=amplitude, linearity_db=None)
+        else:
+            result, rec = measure(scenario, j, signal, band, amplitude, args.resolution,
+                                  tuple(args.zones), check_linearity=not args.no_linearity,
+                                  recording=True)
+            out.mkdir(parents=True, exist_ok=True)
+            write_recording(rec, bag, 'mcap', meta)
+        result['bag'] = str(bag)
+        result['source'] = 'network' if args.network else 'amb sim'
+        if law == 'pid':
+            _with_theory(result, scenario, j)
+        results.append(result)
+    return results
+
+
+def analyze_bag(args, path):
+    """Evaluate a recorded injection; return the results per excited DOF."""
+    from ..core.bag.reader import read_bag
+    from ..core.plants import make_plant
+    rec = read_bag(path)
+    model = rec.custom.get('model')
+    sensors = rec.joint('sensors')
+    if not model and sensors is not None:
+        model = sensors.frame_id
+    if not model:
+        raise ValueError(f'{path}: no rig in the metadata or frame_id (J and g0 are needed '
+                         'to turn the gaps into DOF positions)')
+    plant = make_plant(model, rec.custom.get('rig') or {})
+    inj = rec.joint('sensor_injection')
+    if inj is None or sensors is None:
+        raise ValueError(f'{path}: needs the sensor_injection and sensors topics')
+    rate = float(rec.custom.get('rate_hz') or 1e9 / np.median(np.diff(sensors.stamp_ns)))
+    stored = rec.custom.get(PLAN_KEY)
+    if args.dof:
+        unknown = [d for d in args.dof if d not in plant.DOFS]
+        if unknown:
+            raise ValueError(f'unknown DOF(s) {", ".join(unknown)}; {model} has '
+                             f'{", ".join(plant.DOFS)}')
+        dofs = [plant.DOFS.index(d) for d in args.dof]
+    elif stored:
+        dofs = [int(stored['dof_index'])]
+    else:
+        dofs = [j for j in range(plant.ndof) if np.any(inj.position[:, j] != 0.0)]
+    if not dofs:
+        raise ValueError(f'{path}: the sensor injection is zero on every DOF')
+    results = []
+    for j in dofs:
+        e, vi = signals(rec, j, plant)
+        plan = (_plan_from(stored) if stored and int(stored['dof_index']) == j
+                else detect_plan(e, rate, args.resolution))
+        band = tuple(args.band) if args.band else None
+        result = evaluate(plan, e, vi, plant.DOFS[j], band, tuple(args.zones),
+                          args.min_coherence)
+        result.update(signal=plan.signal, bag=str(path), source='bag')
+        results.append(result)
+    return results
+
+
+def _print_text(results, out=sys.stdout):
+    for r in results:
+        peak = r['peak_sensitivity_db']
+        text = (f'{r["dof"]:6s} peak |Gs| {peak:.2f} dB at {r["peak_frequency_hz"]:.4g} Hz, '
+                f'zone {r["zone"]}' if peak is not None else f'{r["dof"]:6s} no line retained')
+        gm, pm = r['gain_margin_db'], r['phase_margin_deg']
+        text += ', gain margin ' + ('-' if gm is None else f'{gm:.2f} dB')
+        text += ', phase margin ' + ('-' if pm is None else f'{pm:.1f} deg')
+        print(text, file=out)
+        notes = [f'{len(r["frequency_hz"])} lines ({r.get("signal")})']
+        if r['dropped_hz']:
+            shown = ', '.join(f'{f:.4g}' for f in r['dropped_hz'][:8])
+            more = ' ...' if len(r['dropped_hz']) > 8 else ''
+            notes.append(f'dropped (coherence < {r.get("min_coherence", 0.9)}): {shown}{more} Hz')
+        if r.get('linearity_db') is not None:
+            notes.append(f'amplitude halving changes |Gs| by {r["linearity_db"]:.3f} dB at most')
+        if r.get('distortion_max') is not None:
+            notes.append(f'distortion (THD of Vi) {100 * r["distortion_max"]:.2g} % at most')
+        if r.get('theory_difference_db_max') is not None:
+            notes.append(f'analytic |Gs| within {r["theory_difference_db_max"]:.3f} dB')
+        for note in notes:
+            print(f'       {note}', file=out)
+
+
+def plot(results, path, title='', limits=est.ZONE_LIMITS):
+    """
+    Write the Bode page of the results: |Gs|, |Go|, |Gc| and phases, coherence.
+
+    Parameters
+    ----------
+    results : list of dict
+        ``estimation.summarize`` results (one per DOF).
+    path : Path
+        PNG file.
+    title : str
+        Page title.
+    limits : tuple of float
+        Zone boundaries drawn on the |Gs| panel.
+
+    Returns
+    -------
+    Path
+
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(3, 2, figsize=(13.0, 10.0), sharex=True)
+    (a_gs, a_go), (p_gs, p_go), (a_coh, a_gc) = axes
+    for k, r in enumerate(results):
+        color = f'C{k % 10}'
+        f = np.array(r['frequency_hz'])
+        if f.size == 0:
+            continue
+        label = r['dof']
+        a_gs.semilogx(f, r['sensitivity_db'], '.-', color=color, label=f'{label} measured')
+        if r.get('theory_db'):
+            a_gs.semilogx(f, r['theory_db'], '--', color=color, label=f'{label} analytic')
+        p_gs.semilogx(f, r['sensitivity_phase_deg'], '.-', color=color)
+        a_go.semilogx(f, r['open_loop_db'], '.-', color=color, label=label)
+        p_go.semilogx(f, r['open_loop_phase_deg'], '.-', color=color)
+        a_gc.semilogx(f, r['closed_loop_db'], '.-', color=color, label=label)
+        a_coh.semilogx(f, r['coherence'], '.', color=color, label=label)
+    for limit, name in zip(limits, ('A/B', 'B/C', 'C/D')):
+        a_gs.axhline(20.0 * math.log10(limit), color='0.4', lw=0.8, ls=':')
+        a_gs.text(0.01, 20.0 * math.log10(limit), f' zone {name} ({limit:g})', color='0.3',
+                  va='bottom', transform=a_gs.get_yaxis_transform())
+    a_go.axhline(0.0, color='0.4', lw=0.8, ls=':')
+    p_go.axhline(-180.0, color='0.4', lw=0.8, ls=':')
+    p_go.axhline(180.0, color='0.4', lw=0.8, ls=':')
+    a_coh.axhline(est.MIN_COHERENCE, color='0.4', lw=0.8, ls=':')
+    for ax, text in ((a_gs, '|Gs| = |Vi / E| [dB]'), (p_gs, 'phase Gs [deg]'),
+                     (a_go, '|Go| = |-V0 / Vi| [dB]'), (p_go, 'phase Go [deg]'),
+                     (a_coh, 'coherence'), (a_gc, '|Gc| = |V0 / E| [dB]')):
+        ax.set_ylabel(text)
+        ax.grid(True, which='both', alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel('frequency [Hz]')
+    handles, labels = a_gs.get_legend_handles_labels()
+    if handles:
+        a_gs.legend(fontsize=8, loc='lower right')
+    fig.suptitle(f'ISO 14839-3 sensitivity {title}')
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def main(args):
+    """Run ``amb sensitivity`` (see ``add_parser``); return the exit code."""
+    from ..core.bag.reader import BagError
+    source = Path(args.source)
+    try:
+        if args.amplitude is not None and not (0.0 < args.amplitude <= 1e-2):
+            raise ValueError(f'--amplitude {args.amplitude:g} must be in (0, 0.01]')
+        if args.resolution <= 0.0:
+            raise ValueError(f'--resolution {args.resolution:g} must be > 0')
+        if len(args.zones) != 3 or not (0.0 < args.zones[0] < args.zones[1] < args.zones[2]):
+            raise ValueError('--zones needs three increasing limits > 0')
+        if (source / 'metadata.yaml').exists():
+            if args.network:
+                raise ValueError('--network measures a scenario, not a bag')
+            results = analyze_bag(args, source)
+            out = Path(args.out) if args.out else Path(f'{source}_sensitivity')
+            title = source.name
+        else:
+            from ..core.scenario import Scenario
+            scenario = Scenario.load(args.source)
+            scenario = overridden(scenario, args.param)
+            scenario.validate()
+            out = Path(args.out) if args.out else Path('runs') / (
+                f'{scenario.name}_sensitivity_{time.strftime("%Y%m%d-%H%M%S")}')
+            results = measure_scenario(args, scenario, out)
+            title = scenario.name + (' (network)' if args.network else '')
+    except (ParameterError, ValueError, BagError, KeyError) as err:
+        return _fail(err)
+    for r in results:
+        r['min_coherence'] = args.min_coherence
+    if args.json:
+        for r in results:
+            print(json.dumps(r))
+    else:
+        _print_text(results)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / 'sensitivity.json', 'w') as handle:
+        for r in results:
+            handle.write(json.dumps(r) + '\n')
+    if args.plot:
+        page = plot(results, out / 'sensitivity.png', title, tuple(args.zones))
+        print(f'plot: {page}', file=sys.stderr)
+    print(f'results: {out / "sensitivity.json"}', file=sys.stderr)
+    return 0
+
+
+def add_parser(sub):
+    """Register ``amb sensitivity`` on the subcommand parsers ``sub``."""
+    p = sub.add_parser('sensitivity', help='ISO 14839-3 sensitivity (Gs, Go, Gc, zone, '
+                       'margins) of a scenario\'s loop or of a recorded injection',
+                       description=__doc__.strip().splitlines()[0])
+    p.add_argument('source', help='scenario name or file (measured), or a bag folder '
+                   '(analyzed: sensor_injection and sensors)')
+    p.add_argument('--dof', action='append', default=[], metavar='NAME',
+                   help='DOF to excite (repeatable; default every DOF, or for a bag the '
+                        'excited ones)')
+    p.add_argument('--signal', choices=SIGNALS,
+                   help='excitation (default stepped_sine in process, multisine with '
+                        '--network)')
+    p.add_argument('--band', nargs=2, type=float, metavar=('F1', 'F2'),
+                   help='frequency band [Hz] (default 1 Hz to ten times the loop bandwidth, '
+                        'below 0.4 of the rate)')
+    p.add_argument('--amplitude', type=float,
+                   help='excitation amplitude [m or rad] (default 2 %% of the DOF\'s '
+                        'clearance; a multisine: sqrt(2) times its rms)')
+    p.add_argument('--resolution', type=float, default=1.0,
+                   help='line spacing [Hz] (default 1)')
+    p.add_argument('--zones', nargs=3, type=float, default=list(est.ZONE_LIMITS),
+                   metavar=('AB', 'BC', 'CD'),
+                   help='peak |Gs| zone boundaries, linear (default 3 4 5)')
+    p.add_argument('--min-coherence', type=float, default=est.MIN_COHERENCE,
+                   help='lines below this coherence are dropped and listed (default 0.9)')
+    p.add_argument('--no-linearity', action='store_true',
+                   help='skip the amplitude-halving repeat (in process)')
+    p.add_argument('--network', action='store_true',
+                   help='measure through the lockstep node network (amb run) instead of '
+                        'amb sim; keep it short (lockstep runs ~300 samples/s)')
+    p.add_argument('-p', dest='param', action='append', default=[],
+                   metavar='NODE.PARAM:=VALUE', help='scenario parameter override')
+    p.add_argument('--json', action='store_true', help='one JSON object per DOF and line')
+    p.add_argument('--plot', action='store_true',
+                   help='Bode page (|Gs| with the zone boundaries, Go, Gc, coherence)')
+    p.add_argument('--out', metavar='DIR',
+                   help='folder of the bags (one per DOF), sensitivity.json and the plot '
+                        '(default runs/<scenario>_sensitivity_<time>, or <bag>_sensitivity)')
+    p.set_defaults(func=main)
+    return p
+
+
+__all__ = ['add_parser', 'analyze_bag', 'default_band', 'detect_plan', 'main',
+           'measure_scenario', 'plot']
