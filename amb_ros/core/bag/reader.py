@@ -190,20 +190,24 @@ PARAMETER_VALUES = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: '
 
 def parameter_event(msg):
     """
-    JSON text of a ``rcl_interfaces/ParameterEvent``: the node and its new or changed values.
+    JSON text of a ``rcl_interfaces/ParameterEvent``: the node, its new and changed values.
 
     Returns
     -------
     str
-        ``{"node": ..., "changed": {name: value}}``.
+        ``{"node": ..., "new": {name: value}, "changed": {name: value}}``.
 
     """
-    changed = {}
-    for param in list(msg.new_parameters) + list(msg.changed_parameters):
-        field = PARAMETER_VALUES.get(int(param.value.type))
-        value = getattr(param.value, field) if field else None
-        changed[param.name] = value.tolist() if hasattr(value, 'tolist') else value
-    return json.dumps({'node': msg.node, 'changed': changed})
+    def values(params):
+        out = {}
+        for param in params:
+            field = PARAMETER_VALUES.get(int(param.value.type))
+            value = getattr(param.value, field) if field else None
+            out[param.name] = value.tolist() if hasattr(value, 'tolist') else value
+        return out
+
+    return json.dumps({'node': msg.node, 'new': values(msg.new_parameters),
+                       'changed': values(msg.changed_parameters)})
 
 
 def diagnostic_events(msg):
