@@ -398,7 +398,7 @@ def _motion(data, plant, sensors, t, missing):
         t = t[ia]
         names = rotor.names
     elif plant is not None and sensors.position.size:  # a real rig: from the measured gaps
-        q = np.array([plant.dofs_from_gaps(g) for g in sensors.position])
+        q = (sensors.position - plant.g0) @ plant.J_pinv.T  # dofs_from_gaps of each sample
         names = plant.DOFS
     else:
         why = NO_RIG if plant is None else 'no gaps in the sensors topic'
