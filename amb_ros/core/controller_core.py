@@ -32,11 +32,12 @@ class ControllerParams(ReferenceParams):
 
     law: str = param('pid', '', description='active control law', choices=tuple(sorted(LAWS)))
     shadow_laws: tuple = param((), '', description='laws run in shadow on the same inputs',
-                               items=str)
+                               items=str, choices=tuple(sorted(LAWS)), max_items=len(LAWS))
     fallback_law: str = param('pid', '', description='safe law after a bad output',
                               choices=tuple(sorted(LAWS)))
     output_limit: float = param(1e4, 'V or N', 0.0, 1e7,
-                                'largest sane output; beyond it the fallback takes over')
+                                'largest sane output; beyond it the fallback takes over; only '
+                                'lowered at runtime', safety='upper')
 
 
 @inline
@@ -210,6 +211,7 @@ class ControllerCore(Staged):
             raise ParameterError(f'unknown parameter(s) {", ".join(unknown)}')
         own = {k: v for k, v in changes.items() if k in fields}
         new = self.params.replace(**own) if own else self.params
+        self.params.check_tightening(new)
         gains = {}
         for key, value in changes.items():
             if '.' in key:

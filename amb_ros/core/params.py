@@ -11,6 +11,7 @@ from typing import Any, Mapping
 
 
 TIMINGS = ('lockstep', 'realtime')  # timing modes of the node network
+MAX_ITEMS = 64  # longest array parameter unless a field says otherwise
 
 
 class ParameterError(ValueError):
@@ -18,7 +19,7 @@ class ParameterError(ValueError):
 
 
 def param(default, unit='', low=None, high=None, description='', read_only=False,
-          choices=None, items=float):
+          choices=None, items=float, max_items=MAX_ITEMS, safety=None):
     """
     Declare one validated dataclass field.
 
@@ -38,11 +39,17 @@ def param(default, unit='', low=None, high=None, description='', read_only=False
         Allowed values of a string parameter (or of each item of a string array).
     items : type
         Item type of an array parameter: float or str.
+    max_items : int
+        Longest array accepted.
+    safety : str, optional
+        A safety limit that may only be tightened while a node runs (loosening needs a
+        restart): ``'upper'`` (a larger value is looser) or ``'upper0'`` (the same, and 0 means
+        unlimited).
 
     """
     meta = {'unit': unit, 'low': low, 'high': high, 'description': description,
             'read_only': read_only, 'choices': tuple(choices) if choices else None,
-            'items': items}
+            'items': items, 'max_items': int(max_items), 'safety': safety}
     if isinstance(default, (list, tuple)):
         value = tuple(items(v) for v in default)
         return dataclasses.field(default_factory=lambda: value, metadata=meta)
@@ -60,6 +67,8 @@ def _coerce(name, spec, value):
     if isinstance(default, str):
         if not isinstance(value, str):
             raise ParameterError(f'{name}: expected a string, got {value!r}')
+        if not value:
+            raise ParameterError(f'{name}: must not be empty')
         if meta.get('choices') and value not in meta['choices']:
             raise ParameterError(
                 f'{name}: {value!r} is not one of {", ".join(meta["choices"])}')
@@ -69,10 +78,19 @@ def _coerce(name, spec, value):
             value = [v for v in value.split(',') if v] if value else []
         if not all(isinstance(v, str) for v in value):
             raise ParameterError(f'{name}: expected a list of strings, got {value!r}')
+        _check_length(name, meta, value)
+        for v in value:
+            if not v:
+                raise ParameterError(f'{name}: an empty name')
+            if meta.get('choices') and v not in meta['choices']:
+                raise ParameterError(
+                    f'{name}: {v!r} is not one of {", ".join(meta["choices"])}')
         return tuple(value)
     if isinstance(default, tuple):
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             value = (value,)
+        if hasattr(value, '__len__'):
+            _check_length(name, meta, value)
         try:
             items = tuple(float(v) for v in value)
         except (TypeError, ValueError):
@@ -87,6 +105,12 @@ def _coerce(name, spec, value):
         raise ParameterError(f'{name}: expected an integer, got {value!r}')
     _check_range(name, meta, value)
     return value
+
+
+def _check_length(name, meta, value):
+    limit = meta.get('max_items', MAX_ITEMS)
+    if len(value) > limit:
+        raise ParameterError(f'{name}: {len(value)} values, at most {limit}')
 
 
 def _check_range(name, meta, value):
@@ -132,6 +156,36 @@ class Params:
             raise ParameterError(
                 f'unknown parameter(s) {", ".join(unknown)}; valid: {", ".join(sorted(names))}')
         return cls(**{k: v for k, v in values.items() if k in names})
+
+    def check_tightening(self, new):
+        """
+        Refuse a runtime change that loosens a safety limit (it needs a restart).
+
+        Parameters
+        ----------
+        new : Params
+            The set that would replace this one (same class).
+
+        Raises
+        ------
+        ParameterError
+            Naming the limit, its present and requested values.
+
+        """
+        for name, _, meta in self.specs():
+            kind = meta.get('safety')
+            if not kind:
+                continue
+            old, value = getattr(self, name), getattr(new, name)
+            unlimited = kind == 'upper0'
+            old_bound = math.inf if unlimited and old == 0 else old
+            new_bound = math.inf if unlimited and value == 0 else value
+            if new_bound > old_bound:
+                unit = meta.get('unit', '')
+                shown = 'unlimited (0)' if new_bound == math.inf else f'{value:g} {unit}'
+                raise ParameterError(
+                    f'{name}: a safety limit can only be tightened while running '
+                    f'({old:g} {unit} -> {shown}); loosening it needs a restart')
 
     def replace(self, **changes):
         """Return a validated copy with ``changes`` applied."""

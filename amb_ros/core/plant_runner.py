@@ -166,10 +166,22 @@ class PlantRunner(Staged):
         self.volts, self.fractions = np.zeros((nc + 1, nc)), np.zeros(nc + 1)
         self.work = work_buffer(plant.nx, nc)
 
-    def _use(self, plant):
+    def _check(self, plant):
+        """Refuse options that the rig at this rate cannot run with (ParameterError)."""
         o = plant.options
         if o.amplifier == 'chopper' and o.v_max <= 0.0:
             raise ParameterError('the chopper amplifier needs the supply voltage v_max > 0')
+        if o.watchdog_ms * 1e-3 < 2.0 * self.dt:
+            raise ParameterError(f'watchdog_ms {o.watchdog_ms:g} ms is shorter than two samples '
+                                 f'({2e3 * self.dt:g} ms at this rate)')
+        try:
+            plant.initial_state(o)
+        except ValueError as err:
+            raise ParameterError(f'initial_position/velocity/flux: {err}') from None
+
+    def _use(self, plant):
+        self._check(plant)
+        o = plant.options
         self.plant = plant
         self.options = o
         self.steps = max(int(o.substeps), int(np.ceil(self.dt * plant.electrical_rate() / 2.0)))
@@ -191,8 +203,8 @@ class PlantRunner(Staged):
         if changes:
             options = self.options.replace(**changes)
             plant = type(self.plant)(self.plant.rig, options)
-            if options.amplifier == 'chopper' and options.v_max <= 0.0:
-                raise ParameterError('the chopper amplifier needs the supply voltage v_max > 0')
+            self._check(plant)  # valid alone, but for this rig and rate?
+            self.options.check_tightening(options)
         if speed is not None:
             self.plant.Rig.from_dict({**self.plant.rig.as_dict(), 'rotor_speed': speed})
             speed = float(speed)

@@ -17,12 +17,13 @@ from .signals import Reference
 class ReferenceParams(Params):
     """Reference settings of the controller node (per DOF arrays; empty = zero)."""
 
-    setpoint: tuple = param((), 'm or rad', description='desired DOF positions (a change at '
-                            'runtime is a step)')
-    setpoint_step: tuple = param((), 'm or rad', description='step added at setpoint_step_time')
+    setpoint: tuple = param((), 'm or rad', -1.0, 1.0,
+                            description='desired DOF positions (a change at runtime is a step)')
+    setpoint_step: tuple = param((), 'm or rad', -1.0, 1.0,
+                                 description='step added at setpoint_step_time')
     setpoint_step_time: float = param(0.0, 's', 0.0, 1e6, 'time of the scripted step')
-    decay_amplitude: tuple = param((), 'm or rad', description='amplitude of the exponential '
-                                   'reference term')
+    decay_amplitude: tuple = param((), 'm or rad', -1.0, 1.0,
+                                   description='amplitude of the exponential reference term')
     decay_rate: float = param(1.0, '1/s', 0.0, 1e6, 'rate of the exponential reference term')
 
 

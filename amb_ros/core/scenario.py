@@ -11,6 +11,7 @@ description that ``amb scenarios`` prints. Overrides use the ``-p node.param:=va
 import copy
 import os
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
@@ -19,14 +20,41 @@ from .controller_core import ControllerParams
 from .disturbances import DisturbanceParams
 from .estimators import EstimatorParams
 from .laws import LAWS
-from .params import TIMINGS, ParameterError, lookup
+from .params import TIMINGS, Params, ParameterError, lookup, param
 from .plants import PLANTS, PlantParams
 
 NODES = ('plant', 'flux_estimator', 'controller', 'disturbance', 'recorder')
 SHARED = ('model', 'rate_hz', 'timing', 'run_duration', 'rig')
-# Parameters of the nodes themselves (ROS plumbing, lockstep protocol), not of the core.
-NODE_ONLY = ('use_sim_time', 'run_steps', 'wait_for_disturbance', 'expected_subscribers',
-             'lockstep_timeout_s', 'voltage_bound')
+
+
+@dataclass(frozen=True)
+class RosParams(Params):
+    """Parameters of every node that belong to ROS, not to the core."""
+
+    use_sim_time: bool = param(False, '', description='follow /clock (lockstep only; a realtime '
+                               'node refuses it)', read_only=True)
+
+
+@dataclass(frozen=True)
+class PlantNodeParams(RosParams):
+    """Parameters of the plant node itself (lockstep protocol, input bounds), not of the rig."""
+
+    run_steps: int = param(0, '', 0, 2**62, 'stop after this many samples (0 = run until '
+                           'stopped)')
+    wait_for_disturbance: bool = param(False, '', description='lockstep: wait for the '
+                                       'disturbance of each sample', read_only=True)
+    expected_subscribers: int = param(2, '', 0, 64, 'lockstep: sensors subscribers to wait '
+                                      'for before the first sample', read_only=True)
+    lockstep_timeout_s: float = param(5.0, 's', 1e-3, 3600.0, 'lockstep: longest wait for an '
+                                      'answer before stopping')
+    voltage_bound: float = param(1e4, 'V or N', 0.0, 1e7, 'largest physical |voltage| (or '
+                                 '|force|) accepted; only lowered at runtime', safety='upper')
+
+
+#: Parameters of the nodes themselves (ROS plumbing, lockstep protocol), not of the core.
+NODE_PARAMS = {'plant': PlantNodeParams, 'flux_estimator': RosParams, 'controller': RosParams,
+               'disturbance': RosParams}
+NODE_ONLY = tuple(sorted({f for cls in NODE_PARAMS.values() for f, _, _ in cls.specs()}))
 
 
 class _Loader(yaml.SafeLoader):
@@ -60,6 +88,45 @@ def scenario_dir():
         if path.is_dir():
             return path
     raise ParameterError('no scenario folder found (set AMB_SCENARIO_DIR)')
+
+
+def parse_params_file(text, path='params file'):
+    """
+    Parse a ROS params file (``node: {ros__parameters: {...}}``); refuse a malformed one.
+
+    Parameters
+    ----------
+    text : str
+        File content.
+    path : str or Path
+        Its name, for the message.
+
+    Returns
+    -------
+    dict
+        Node name -> ``{'ros__parameters': dict}``.
+
+    Raises
+    ------
+    ParameterError
+        One line: where the YAML is broken, or which section is not a parameter mapping.
+
+    """
+    try:
+        data = yaml.load(text, Loader=_Loader) or {}
+    except yaml.YAMLError as err:
+        mark = getattr(err, 'problem_mark', None)
+        where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
+        problem = getattr(err, 'problem', None) or type(err).__name__
+        raise ParameterError(f'{path}: not a valid YAML params file{where}: {problem}') from None
+    if not isinstance(data, dict):
+        raise ParameterError(f'{path}: expected node sections (node: {{ros__parameters: ...}})')
+    for node, section in data.items():
+        if not isinstance(section, dict) or not isinstance(
+                section.get('ros__parameters', {}), dict):
+            raise ParameterError(f'{path}: section {node!r} is not of the form '
+                                 f'{{ros__parameters: {{name: value}}}}')
+    return data
 
 
 def parse_value(text):
@@ -115,10 +182,13 @@ class Scenario:
         if not path.is_file():
             names = ', '.join(n for n, _ in list_scenarios())
             raise ParameterError(f'no scenario {name_or_path!r}; available: {names}')
-        text = path.read_text()
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as err:
+            raise ParameterError(f'{path}: cannot read the scenario ({err})') from None
         first = text.splitlines()[0] if text else ''
         description = first.lstrip('#').strip() if first.startswith('#') else ''
-        data = yaml.load(text, Loader=_Loader) or {}
+        data = parse_params_file(text, path)
         return cls(path.stem, data, path, description)
 
     def section(self, node):
@@ -193,9 +263,15 @@ class Scenario:
         return dict(self.params(node).get('rig', {}))
 
     def core_params(self, node):
-        """Return a node's parameters without the shared and the ROS-only keys."""
-        return {k: v for k, v in self.params(node).items()
-                if k not in SHARED and k not in NODE_ONLY}
+        """Return a node's parameters without the shared and the node's own keys."""
+        own = {f for f, _, _ in NODE_PARAMS.get(node, RosParams).specs()}
+        return {k: v for k, v in self.params(node).items() if k not in SHARED and k not in own}
+
+    def node_params(self, node):
+        """Return the node's own parameters (``PlantNodeParams`` or ``RosParams``)."""
+        cls = NODE_PARAMS.get(node, RosParams)
+        names = {f for f, _, _ in cls.specs()}
+        return cls.from_dict({k: v for k, v in self.params(node).items() if k in names})
 
     def plant_options(self):
         """``PlantParams`` of the plant node."""
@@ -227,6 +303,11 @@ class Scenario:
         for name, values in gains.items():
             LAWS[name].Gains.from_dict(values)
         self.disturbance_params()
+        for node in NODE_PARAMS:
+            own = self.node_params(node)
+            if own.use_sim_time and self.timing() == 'realtime':
+                raise ParameterError(f'{node}: use_sim_time:=true needs the /clock of a '
+                                     'lockstep plant; a realtime network runs on wall time')
         return self
 
 

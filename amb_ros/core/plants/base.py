@@ -32,15 +32,18 @@ def _coil_map(kernel, arrays, a, b):
 class PlantParams(Params):
     """Parameters of the plant node common to every rig (realism options off by default)."""
 
-    initial_position: tuple = param((), 'm or rad', description='initial DOF positions')
-    initial_velocity: tuple = param((), 'm/s or rad/s', description='initial DOF velocities')
-    initial_flux: tuple = param((), 'Wb', description='initial coil fluxes')
+    initial_position: tuple = param((), 'm or rad', -1.0, 1.0,
+                                    'initial DOF positions (one per DOF)')
+    initial_velocity: tuple = param((), 'm/s or rad/s', -1e4, 1e4,
+                                    'initial DOF velocities (one per DOF)')
+    initial_flux: tuple = param((), 'Wb', -10.0, 10.0, 'initial coil fluxes (one per coil)')
     start_at_equilibrium: bool = param(False, '', description='start from the rig\'s nominal '
                                        'operating point (initial_* values still override)',
                                        read_only=True)
     substeps: int = param(1, '', 1, 100, 'RK4 sub-steps per control sample', read_only=True)
     seed: int = param(0, '', 0, 2**31 - 1, 'seed of the sensor noise', read_only=True)
-    v_max: float = param(0.0, 'V', 0.0, 1e5, 'amplifier voltage limit (0 = unlimited)')
+    v_max: float = param(0.0, 'V', 0.0, 1e5, 'amplifier voltage limit (0 = unlimited); only '
+                         'lowered at runtime', safety='upper0')
     amplifier: str = param('linear', '', description='coil drive: linear, chopper (PWM from '
                            'the supply v_max) or ideal_force (voltage field carries force)',
                            choices=('linear', 'chopper', 'ideal_force'), read_only=True)
@@ -56,8 +59,9 @@ class PlantParams(Params):
                             'clearance (else the gap limit is ignored)')
     restitution: float = param(0.0, '', 0.0, 1.0, 'coefficient of restitution of a touchdown '
                                '(0 = plastic)')
-    watchdog_ms: float = param(50.0, 'ms', 0.0, 1e4, 'time without a valid voltage before the '
-                               'safe action (coils de-energized)')
+    watchdog_ms: float = param(50.0, 'ms', 1.0, 1e4, 'time without a valid voltage before the '
+                               'safe action (coils de-energized; at least two samples); only '
+                               'shortened at runtime', safety='upper')
 
 
 class Plant:
