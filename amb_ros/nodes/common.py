@@ -7,22 +7,26 @@ No physics or control math lives here or in any node; they gather, call the core
 """
 
 import os
+import signal
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from ..core.params import TIMINGS, ParameterError, lookup
 from ..core.plants import PLANTS, make_plant
+from ..core.scenario import NODE_PARAMS, SHARED, RosParams, parse_params_file
 from ..core.signals import Measurement
 
 #: Loop topics: reliable, keep-last 1000. A lockstep loop has one sample in flight; in realtime
@@ -134,6 +138,9 @@ def declare_structural(node, with_timing=True):
             description='timing mode (realtime or lockstep)', read_only=True)).value
         if timing not in TIMINGS:
             raise ParameterError(f'timing {timing!r} is not one of {", ".join(TIMINGS)}')
+        if timing == 'realtime' and node.get_parameter('use_sim_time').value:
+            raise ParameterError('use_sim_time:=true needs the /clock of a lockstep plant; a '
+                                 'realtime node runs on wall time')
     return model, float(rate), timing
 
 
@@ -184,6 +191,51 @@ def group_changes(params, prefix):
     return {p.name[len(prefix):]: _plain(p.value) for p in params if p.name.startswith(prefix)}
 
 
+def node_params(node):
+    """
+    Validate the node's own parameters (``scenario.NODE_PARAMS``, keyed by the node's name).
+
+    Returns
+    -------
+    Params
+        ``PlantNodeParams`` of the plant, ``RosParams`` of the others (raises ParameterError).
+
+    """
+    cls = NODE_PARAMS.get(node.get_name(), RosParams)
+    return cls.from_dict({name: _plain(node.get_parameter(name).value)
+                          for name, _, _ in cls.specs() if node.has_parameter(name)})
+
+
+def check_node_only(node, current, changes):
+    """
+    Validate the node-only part of a runtime parameter set against the running node.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node.
+    current : Params
+        Its node-only parameters now (``node_params``).
+    changes : dict
+        The whole set (name -> value); only the node-only names are looked at.
+
+    Returns
+    -------
+    Params
+        The node-only parameters after the set (raises ParameterError with the reason).
+
+    """
+    own = {name: changes[name] for name, _, _ in current.specs() if name in changes}
+    if 'use_sim_time' in own:
+        raise ParameterError('use_sim_time follows the timing mode; it cannot change while '
+                             'the node runs')
+    if not own:
+        return current
+    new = current.replace(**own)
+    current.check_tightening(new)
+    return new
+
+
 def stage_changes(node, prepare, commit):
     """
     Map a node's parameter sets onto a core's prepare and commit.
@@ -192,13 +244,18 @@ def stage_changes(node, prepare, commit):
     prepared change or raises ParameterError with the reason, which refuses the set); the
     post-set callback, which rclpy calls only once the set has succeeded, passes that change to
     ``commit`` (the pre/on/post split of ros2/demos ``set_parameters_callback.py``). The core
-    applies a committed change at the top of its next sample.
+    applies a committed change at the top of its next sample. The node's own parameters
+    (``node_params``) are validated first: ranges, and safety limits only tightened.
     """
     prepared = []
+    own = [node_params(node)]  # refuses a bad start value: one line, exit 2
 
     def on_set(params):
         try:
-            prepared[:] = [prepare(group_changes(params, ''))]
+            changes = group_changes(params, '')
+            checked = check_node_only(node, own[0], changes)
+            changes.pop('use_sim_time', None)
+            prepared[:] = [(prepare(changes), checked)]
         except ParameterError as err:
             prepared.clear()
             return SetParametersResult(successful=False, reason=str(err))
@@ -206,7 +263,8 @@ def stage_changes(node, prepare, commit):
 
     def post_set(params):
         while prepared:
-            commit(prepared.pop())
+            change, own[0] = prepared.pop()
+            commit(change)
 
     node.add_on_set_parameters_callback(on_set)
     node.add_post_set_parameters_callback(post_set)
@@ -358,9 +416,79 @@ def make_executor():
     return EventsExecutor()
 
 
+class StopSignals:
+    """
+    SIGINT and SIGTERM only ask the node to stop; the spin loop ends it cleanly.
+
+    rclpy's own handler shuts the context down at once, under callbacks still running (a timer
+    then publishes on a dead context: ``[FATAL] Exception in 'timers' callback``, or
+    ``EventsExecutor.spin_once`` raises). Here the signal sets a flag; the loop, which wakes at
+    least every 50 ms, sees it between callbacks, closes the node and shuts rclpy down.
+    """
+
+    def __init__(self):
+        self.received = None
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self.handle)
+
+    def handle(self, signum, frame):
+        """Remember the signal (a second one is remembered too; the loop is ending)."""
+        self.received = signum
+
+    def __bool__(self):
+        return self.received is not None
+
+
+def params_files(args):
+    """``--params-file`` paths of a command line (``args``, else ``sys.argv``)."""
+    argv = list(sys.argv[1:] if args is None else args)
+    return [argv[k + 1] for k, a in enumerate(argv[:-1]) if a == '--params-file']
+
+
+def check_params_files(args):
+    """Refuse a params file that cannot be read or parsed, before rcl does it (ParameterError)."""
+    for path in params_files(args):
+        try:
+            text = Path(path).read_text()
+        except (OSError, UnicodeDecodeError) as err:
+            raise ParameterError(f'params file {path}: cannot read it ({err})') from None
+        parse_params_file(text, path)
+
+
+def check_overrides(node):
+    """Refuse parameter overrides the node does not declare (but the shared ``/**`` keys)."""
+    declared = node._parameters
+    unknown = sorted(name for name in node._parameter_overrides
+                     if name not in declared and name.split('.')[0] not in SHARED
+                     and not name.startswith('qos_overrides.'))
+    if unknown:
+        raise ParameterError(f'unknown parameter(s) {", ".join(unknown)} for node '
+                             f'{node.get_name()}; valid: {", ".join(sorted(declared))}')
+
+
+def orphan_cleanup():
+    """
+    ``amb run`` died (parent-death signal): remove the run's params folder it left behind.
+
+    The launcher names the folder in ``AMB_RUN_TMP`` and its own PID in ``AMB_RUN_PARENT``.
+    """
+    folder, parent = os.environ.get('AMB_RUN_TMP'), os.environ.get('AMB_RUN_PARENT')
+    if not folder or not parent or str(os.getppid()) == parent:
+        return
+    for path in Path(folder).glob('*'):
+        path.unlink(missing_ok=True)
+    try:
+        Path(folder).rmdir()
+    except OSError:
+        pass
+
+
 def run_node(factory, args=None, kernels=False):
     """
     Spin a node with the Jazzy ``main()`` idiom and a finite timeout (EventsExecutor trap).
+
+    SIGINT and SIGTERM end it cleanly with exit 0 (``StopSignals``); a bad params file or
+    parameter prints one line and exits 2.
 
     Parameters
     ----------
@@ -374,26 +502,39 @@ def run_node(factory, args=None, kernels=False):
     Returns
     -------
     int
-        Exit code: 0, or 1 when the node stopped on an error it reported.
+        Exit code: 0, 1 when the node stopped on an error it reported, 2 on bad input.
 
     """
-    if kernels:
-        from ..core.warmup import compile_kernels
-        compile_kernels(stretch=False)
-    rclpy.init(args=args)
+    stop = StopSignals()
+    name = factory.__module__.rsplit('.', 1)[-1]  # the executable: plant, recorder, ...
     node = None
     code = 0
+    started = False
     try:
-        node = factory()
-        executor = make_executor()
-        executor.add_node(node)
-        while rclpy.ok() and not getattr(node, 'finished', False):
-            executor.spin_once(timeout_sec=0.05)
-        code = getattr(node, 'exit_code', 0)
+        check_params_files(args)
+        if kernels:
+            from ..core.warmup import compile_kernels
+            compile_kernels(stretch=False)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        started = True
+        if not stop:
+            node = factory()
+            check_overrides(node)
+        if node is not None and not stop:
+            executor = make_executor()
+            executor.add_node(node)
+            while not stop and rclpy.ok() and not getattr(node, 'finished', False):
+                executor.spin_once(timeout_sec=0.05)
+            code = 0 if stop else getattr(node, 'exit_code', 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ParameterError, ValueError) as err:  # bad parameters or bag: one line, no trace
-        print(f'{factory.__name__}: error: {err}', flush=True)
+    except (ParameterError, ParameterException, ValueError) as err:  # bad input: one line
+        print(f'{name}: error: {err}', file=sys.stderr, flush=True)
+        code = 2
+    except RuntimeError as err:  # rcl refused the command line (e.g. a params file)
+        if started:
+            raise
+        print(f'{name}: error: {str(err).splitlines()[0]}', file=sys.stderr, flush=True)
         code = 2
     finally:
         if node is not None:
@@ -401,7 +542,9 @@ def run_node(factory, args=None, kernels=False):
             if close:
                 close()
             node.destroy_node()
-        rclpy.try_shutdown()
+        if started:
+            rclpy.try_shutdown()
+        orphan_cleanup()
     if kernels:
         # Everything is closed; skip the interpreter's teardown of the compiled kernels
         # (0.3-0.6 s), so a loop node still exits well within a second of SIGINT/SIGTERM.
