@@ -16,6 +16,7 @@ package (``amb_ros/core/__pycache__``), else in ``~/.cache/amb_ros``.
 import hashlib
 import os
 import shutil
+import time
 from pathlib import Path
 
 import numba
@@ -31,6 +32,26 @@ def _source_hash():
     return digest.hexdigest()[:16]
 
 
+STALE_S = 600.0  # a cache of other sources untouched this long is removed
+
+
+def _remove_stale(base, keep):
+    """
+    Remove the caches of earlier sources under ``base``, except ``keep``.
+
+    Only those no process has opened for ``STALE_S`` (each one touches its own at start):
+    another process (a node started before the sources changed, a compile in progress) may
+    still be writing into a recent one.
+    """
+    now = time.time()
+    for old in base.glob('numba-*'):
+        try:
+            if old.name != keep and now - old.stat().st_mtime > STALE_S:
+                shutil.rmtree(old, ignore_errors=True)
+        except OSError:
+            continue
+
+
 def _cache_dir():
     name = f'numba-{_source_hash()}'
     user = os.environ.get('NUMBA_CACHE_DIR')
@@ -40,9 +61,9 @@ def _cache_dir():
         try:
             base.mkdir(parents=True, exist_ok=True)
             if os.access(base, os.W_OK):
-                for old in base.glob('numba-*'):  # caches of earlier sources
-                    if old.name != name:
-                        shutil.rmtree(old, ignore_errors=True)
+                (base / name).mkdir(exist_ok=True)
+                os.utime(base / name)  # in use: not stale for the other sources' processes
+                _remove_stale(base, name)
                 return str(base / name)
         except OSError:
             continue
