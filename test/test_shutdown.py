@@ -1,11 +1,13 @@
 """Clean shutdown: every node exits 0 without a traceback on SIGINT/SIGTERM, every time."""
 
+import json
 import os
 import random
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import rclpy
@@ -84,3 +86,120 @@ def test_a_node_stopped_while_it_starts_exits_cleanly(tmp_path, sig):
         out, _ = process.communicate(timeout=20)
         assert process.returncode == 0, (delay, out[-2000:])
         assert not any(b in out for b in BAD), (delay, out[-2000:])
+
+
+# -- amb run: domain check, Ctrl-C, kill -9 -------------------------------------------------
+def test_free_domain_refuses_a_used_domain_and_retries_random_ones():
+    from amb_ros.core.params import ParameterError
+    from amb_ros.tools.launcher import DOMAINS, free_domain
+    busy = {150: ['plant'], 151: ['recorder']}
+    with pytest.raises(ParameterError, match='150 is in use.*plant'):
+        free_domain(150, lambda d: busy.get(d, []))
+    assert free_domain(152, lambda d: busy.get(d, [])) == 152
+    seen = []
+
+    def probe(domain):  # the first two random picks are taken
+        seen.append(domain)
+        return ['someone'] if len(seen) <= 2 else []
+
+    chosen = free_domain(None, probe, random.Random(3))
+    assert chosen == seen[-1] and len(seen) == 3 and DOMAINS[0] <= chosen <= DOMAINS[1]
+    with pytest.raises(ParameterError, match='no free ROS domain'):
+        free_domain(None, lambda d: ['x'], random.Random(3))
+
+
+def test_a_domain_with_a_node_on_it_is_seen_as_used():
+    from amb_ros.tools.launcher import domain_nodes
+    domain = BASE_DOMAIN + 2
+    assert domain_nodes(domain, 1.0) == []
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        squatter = rclpy.create_node('squatter', context=context)
+        assert 'squatter' in domain_nodes(domain, 5.0)
+        squatter.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def amb_run(tmp_path, domain, *extra):
+    """Start ``amb run`` as a terminal would: its own session (process group)."""
+    amb = [sys.executable, '-m', 'amb_ros.tools.cli']
+    return subprocess.Popen(amb + ['run', 'beam_pid', '--timing', 'realtime', '--duration',
+                                   '60', '--no-plot', '--json', '--bag',
+                                   str(tmp_path / 'bag'), '--domain', str(domain), *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def children(pid):
+    """PIDs of the direct children of ``pid``."""
+    try:
+        text = open(f'/proc/{pid}/task/{pid}/children').read()
+    except OSError:
+        return []
+    return [int(c) for c in text.split()]
+
+
+def alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is dead
+        return open(f'/proc/{pid}/stat').read().split(')')[-1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+def params_of(pid):
+    argv = open(f'/proc/{pid}/cmdline').read().split('\0')
+    return Path(argv[argv.index('--params-file') + 1])
+
+
+def wait_nodes(process, domain, timeout=150.0):
+    """Wait until the five nodes of ``amb run`` are in the graph; return their PIDs."""
+    names = graph_names(domain, START_ORDER, timeout)
+    assert set(START_ORDER) <= names, (sorted(names), process.poll())
+    pids = children(process.pid)
+    assert len(pids) == len(START_ORDER), pids
+    return pids
+
+
+def test_ctrl_c_of_amb_run_stops_the_nodes_in_order_and_still_reports(tmp_path):
+    domain = BASE_DOMAIN + 3
+    process = amb_run(tmp_path, domain)
+    try:
+        pids = wait_nodes(process, domain)
+        group = os.getpgid(process.pid)
+        assert all(os.getpgid(pid) != group for pid in pids), 'the nodes share the terminal group'
+        time.sleep(2.0)
+        os.killpg(group, signal.SIGINT)  # what the terminal does on Ctrl-C
+        out, err = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert 'Traceback' not in err and 'KeyboardInterrupt' not in err, err[-3000:]
+    assert process.returncode == 130, err[-3000:]
+    metrics = json.loads(out.strip().splitlines()[-1])
+    assert metrics['messages_per_topic']
+    assert not any(alive(pid) for pid in pids)
+
+
+def test_kill_9_of_amb_run_takes_its_nodes_and_params_file_with_it(tmp_path):
+    domain = BASE_DOMAIN + 4
+    process = amb_run(tmp_path, domain)
+    try:
+        pids = wait_nodes(process, domain)
+        params = params_of(pids[0])
+        assert params.is_file()
+        process.kill()
+        process.wait(10)
+        assert wait_for(lambda: not any(alive(pid) for pid in pids), 15.0), \
+            [pid for pid in pids if alive(pid)]
+        assert not params.exists()
+        assert (tmp_path / 'bag' / 'metadata.yaml').is_file()  # the recorder closed its bag
+    finally:
+        for pid in children(process.pid) + pids:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)

@@ -117,10 +117,11 @@ def _check_range(name, meta, value):
     if not math.isfinite(value):
         raise ParameterError(f'{name}: {value!r} is not finite')
     low, high, unit = meta.get('low'), meta.get('high'), meta.get('unit', '')
+    shown = f'{value:g} {unit}' if unit else f'{value:g}'
     if low is not None and value < low:
-        raise ParameterError(f'{name}: {value:g} {unit} is below the minimum {low:g}')
+        raise ParameterError(f'{name}: {shown} is below the minimum {low:g}')
     if high is not None and value > high:
-        raise ParameterError(f'{name}: {value:g} {unit} is above the maximum {high:g}')
+        raise ParameterError(f'{name}: {shown} is above the maximum {high:g}')
 
 
 @dataclasses.dataclass(frozen=True)

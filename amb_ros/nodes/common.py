@@ -468,19 +468,13 @@ def check_overrides(node):
 
 def orphan_cleanup():
     """
-    ``amb run`` died (parent-death signal): remove the run's params folder it left behind.
+    ``amb run`` died (parent-death signal): remove the run's params file it left behind.
 
-    The launcher names the folder in ``AMB_RUN_TMP`` and its own PID in ``AMB_RUN_PARENT``.
+    The launcher names the file in ``AMB_RUN_PARAMS`` and its own PID in ``AMB_RUN_PARENT``.
     """
-    folder, parent = os.environ.get('AMB_RUN_TMP'), os.environ.get('AMB_RUN_PARENT')
-    if not folder or not parent or str(os.getppid()) == parent:
-        return
-    for path in Path(folder).glob('*'):
-        path.unlink(missing_ok=True)
-    try:
-        Path(folder).rmdir()
-    except OSError:
-        pass
+    path, parent = os.environ.get('AMB_RUN_PARAMS'), os.environ.get('AMB_RUN_PARENT')
+    if path and parent and str(os.getppid()) != parent:
+        Path(path).unlink(missing_ok=True)
 
 
 def run_node(factory, args=None, kernels=False):
@@ -506,7 +500,7 @@ def run_node(factory, args=None, kernels=False):
 
     """
     stop = StopSignals()
-    name = factory.__module__.rsplit('.', 1)[-1]  # the executable: plant, recorder, ...
+    name = Path(sys.argv[0]).stem or factory.__module__.rsplit('.', 1)[-1]  # plant, ...
     node = None
     code = 0
     started = False

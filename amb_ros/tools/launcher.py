@@ -2,11 +2,16 @@
 ``amb run``: every node of a scenario as its own process, recorded, stopped in order.
 
 Each process is exactly the executable ``ros2 run amb_ros <name>`` starts, with the scenario
-as its params file, on an isolated ROS domain (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``).
+as its params file, on an isolated ROS domain (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``)
+that is checked to be unused first (no node discovered on it within ``DOMAIN_PROBE_S``).
 Stop order: plant, disturbance, controller, flux estimator, recorder (the recorder last, so it
-keeps every message), each with SIGINT and a bounded wait.
+keeps every message), each with SIGINT and a bounded wait. Every node runs in its own process
+group, so the terminal's Ctrl-C reaches ``amb run`` alone, which then stops them in that order
+and still reports; each node gets SIGTERM when ``amb run`` dies (``PR_SET_PDEATHSIG``), even by
+SIGKILL, and removes the run's params file on its way out.
 """
 
+import ctypes
 import json
 import os
 import random
@@ -20,10 +25,15 @@ from pathlib import Path
 
 import yaml
 
+from ..core.params import ParameterError
 from ..core.scenario import Scenario
 
 START_ORDER = ('recorder', 'controller', 'flux_estimator', 'disturbance', 'plant')
 STOP_ORDER = ('plant', 'disturbance', 'controller', 'flux_estimator', 'recorder')
+DOMAINS = (100, 200)    # range of the random ROS_DOMAIN_ID
+DOMAIN_PROBE_S = 1.0    # how long a domain is watched for nodes before it is taken [s]
+DOMAIN_TRIES = 8        # random domains tried before giving up
+PR_SET_PDEATHSIG = 1    # prctl option (linux/prctl.h)
 
 
 def executable(name):
@@ -38,10 +48,127 @@ def executable(name):
 def isolated_env(domain=None):
     """Environment of the child processes: own ROS domain, discovery on localhost only."""
     env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(domain if domain is not None else random.randint(100, 200))
+    env['ROS_DOMAIN_ID'] = str(domain if domain is not None else random.randint(*DOMAINS))
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env.setdefault('PYTHONUNBUFFERED', '1')
     return env
+
+
+def domain_nodes(domain, wait=DOMAIN_PROBE_S):
+    """
+    Names of the nodes discovered on a ROS domain (localhost discovery) within ``wait``.
+
+    Parameters
+    ----------
+    domain : int
+        ROS_DOMAIN_ID to watch.
+    wait : float
+        Longest watch [s]; it returns as soon as a node is seen.
+
+    Returns
+    -------
+    list of str
+        Empty when the domain is unused.
+
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+    saved = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # as the nodes will see it
+    context = Context()
+    try:
+        rclpy.init(context=context, domain_id=int(domain),
+                   signal_handler_options=SignalHandlerOptions.NO)
+        probe = rclpy.create_node('amb_run_domain_probe', context=context,
+                                  start_parameter_services=False, enable_rosout=False)
+        deadline = time.monotonic() + wait
+        names = []
+        while not names and time.monotonic() < deadline:
+            time.sleep(0.05)
+            names = sorted(n for n, _ in probe.get_node_names_and_namespaces()
+                           if n != 'amb_run_domain_probe')
+        probe.destroy_node()
+        return names
+    finally:
+        rclpy.try_shutdown(context=context)
+        if saved is None:
+            os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
+        else:
+            os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = saved
+
+
+def free_domain(domain=None, probe=domain_nodes, rng=random):
+    """
+    Return a ROS domain with no node on it: ``domain`` if given, else a random one.
+
+    Parameters
+    ----------
+    domain : int, optional
+        The requested domain (refused when in use).
+    probe : callable
+        ``probe(domain) -> list of node names`` (``domain_nodes``).
+    rng : random.Random
+        Source of the random domains.
+
+    Raises
+    ------
+    ParameterError
+        The requested domain is in use, or every random one tried was.
+
+    """
+    if domain is not None:
+        if not 0 <= int(domain) <= 232:
+            raise ParameterError(f'ROS_DOMAIN_ID {domain} is outside 0..232')
+        names = probe(int(domain))
+        if names:
+            raise ParameterError(f'ROS_DOMAIN_ID {domain} is in use (nodes: '
+                                 f'{", ".join(names[:5])}); choose another --domain')
+        return int(domain)
+    tried = []
+    for _ in range(DOMAIN_TRIES):
+        candidate = rng.randint(*DOMAINS)
+        if candidate in tried:
+            continue
+        tried.append(candidate)
+        if not probe(candidate):
+            return candidate
+    raise ParameterError(f'no free ROS domain found (tried {", ".join(map(str, tried))})')
+
+
+def _child_setup(parent):
+    """Run in each node before exec: own process group, SIGTERM when ``amb run`` dies."""
+    os.setpgid(0, 0)
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: no parent-death signal
+        pass
+    if os.getppid() != parent:  # amb run died before prctl took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def spawn(name, params, env, log):
+    """
+    Start node ``name`` with the params file; own process group, dies with this process.
+
+    Parameters
+    ----------
+    name : str
+        Executable name.
+    params : Path
+        Params file.
+    env : dict
+        Its environment (``isolated_env``).
+    log : file
+        Where its stdout and stderr go.
+
+    """
+    parent = os.getpid()
+    env = dict(env, AMB_RUN_PARENT=str(parent), AMB_RUN_PARAMS=str(params))
+    return subprocess.Popen(executable(name) + ['--ros-args', '--params-file', str(params)],
+                            env=env, stdout=log, stderr=subprocess.STDOUT,
+                            preexec_fn=lambda: _child_setup(parent))
 
 
 def params_file(scenario, timing, duration, bag, storage):
@@ -126,19 +253,18 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
     """
     from ..core.warmup import compile_kernels
     compile_kernels(stretch=False)  # the nodes then load the cache instead of compiling
-    env = isolated_env(domain)
+    env = isolated_env(free_domain(domain))
     params = params_file(scenario, timing, duration, bag, storage)
     processes = {}
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='amb_run_logs_'))
     try:
         for name in START_ORDER:
-            log = open(log_dir / f'{name}.log', 'w')
-            processes[name] = subprocess.Popen(
-                executable(name) + ['--ros-args', '--params-file', str(params)], env=env,
-                stdout=log, stderr=subprocess.STDOUT)
+            with open(log_dir / f'{name}.log', 'w') as log:
+                processes[name] = spawn(name, params, env, log)
     except BaseException:
         for process in processes.values():
             stop(process)
+        params.unlink(missing_ok=True)
         raise
     return processes, env, params, log_dir
 
@@ -153,8 +279,13 @@ def run_network(args):
         f'{scenario.name}_{timing}_{time.strftime("%Y%m%d-%H%M%S")}')
     if bag.exists():
         raise ValueError(f'bag {bag} already exists')
-    processes, env, params, log_dir = start_network(scenario, timing, duration, bag,
-                                                    args.storage, args.domain)
+    try:
+        processes, env, params, log_dir = start_network(scenario, timing, duration, bag,
+                                                        args.storage, args.domain)
+    except KeyboardInterrupt:
+        print('amb run: interrupted before the nodes ran', file=sys.stderr)
+        return 130
+    interrupted = False
     try:
         print(f'amb run: {scenario.name} ({timing}, {duration:g} s) on ROS_DOMAIN_ID '
               f'{env["ROS_DOMAIN_ID"]}; logs in {log_dir}', file=sys.stderr)
@@ -167,11 +298,20 @@ def run_network(args):
                     break
         else:
             time.sleep(duration + 1.0)
+    except KeyboardInterrupt:  # Ctrl-C: only this process got it (the nodes have own groups)
+        interrupted = True
+        print('amb run: interrupted; stopping the nodes (plant first, recorder last)',
+              file=sys.stderr)
     finally:
-        codes = {name: stop(processes[name]) for name in STOP_ORDER}
-        params.unlink(missing_ok=True)
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # stop them all, in order
+        try:
+            codes = {name: stop(processes[name]) for name in STOP_ORDER}
+        finally:
+            params.unlink(missing_ok=True)
+            signal.signal(signal.SIGINT, previous)
     failed = {n: c for n, c in codes.items() if c not in (0, -2, 130)}
     if failed or not (bag / 'metadata.yaml').exists():
         raise ValueError(f'node(s) failed: {failed}; see the logs in {log_dir}')
     annotate_bag(bag, scenario, timing, args.param)
-    return report(bag, scenario.name, args)
+    code = report(bag, scenario.name, args)
+    return 130 if interrupted else code
