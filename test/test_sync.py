@@ -109,7 +109,7 @@ def test_store_is_bounded_and_counts_what_it_drops():
 
 
 def test_window_and_clock_choice():
-    assert window_gate('lockstep', P).window_ns == 4 * P
+    assert window_gate('lockstep', P).window_ns == 10**9
     assert window_gate('realtime', P).window_ns >= 100_000_000
     assert clock_is_timebase('realtime', False) and clock_is_timebase('lockstep', True)
     assert not clock_is_timebase('realtime', True)

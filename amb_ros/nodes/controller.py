@@ -7,6 +7,9 @@ answers with ``voltage`` stamped with that sample, and publishes its reference. 
 runtime: a change is validated by building and configuring the law first, refused with the
 reason if that fails, and swapped in at the next sample with a bumpless reset.
 ``controller/active_law`` (transient local) always names the law now driving the coils.
+Stamps pass ``sync.StampGate``: a sensor sample far ahead of the present or older than the
+last one is refused and counted, a plant restart (stamps from 0 again) resets the law and is
+followed; the fluxes waiting for their sensors are a bounded store.
 """
 
 import numpy as np
@@ -21,6 +24,8 @@ from ..core.controller_core import ControllerCore, ControllerParams
 from ..core.laws import LAWS, laws_for
 from ..core.signals import FluxEstimate, Measurement
 from ..core.simulation import state_names
+from .sync import (ACCEPTED, AHEAD, REPEAT, RESTART, StampStore, clock_is_timebase,
+                   window_gate)
 
 
 class ControllerNode(Node):
@@ -36,9 +41,12 @@ class ControllerNode(Node):
         self.core = ControllerCore(self.plant, params, gains, 1.0 / rate)
         self.counts = {'rejected': 0, 'samples': 0, 'fallbacks': 0, 'switches': 0}
         self.rate = RateMeter()
-        self.sensors = {}
-        self.fluxes = {}
-        self.last_stamp = -1
+        self.gate = window_gate(self.timing, int(round(1e9 / rate)))
+        self.trust_clock = clock_is_timebase(self.timing,
+                                             self.get_parameter('use_sim_time').value)
+        self.sensors = StampStore()
+        self.fluxes = StampStore()
+        self.last_stamp = -1      # the sample computed last [ns]
         self.t0 = None
         self.last_voltage = None
         self.state_names = state_names(model)
@@ -64,19 +72,42 @@ class ControllerNode(Node):
                                    (c.chosen, c.fallback, *(c.shadows or ())) if law]
         return any(law.NEEDS_FLUX for law in laws)
 
+    def now(self):
+        """Return the node's clock [ns] when it is the stamps' timebase, else None."""
+        return self.get_clock().now().nanoseconds if self.trust_clock else None
+
     def on_sensors(self, msg):
         meas = accept_sensors(self, msg)
         if meas is None:
             return
         stamp = meas.stamp_ns
-        if stamp <= self.last_stamp:
-            if stamp == self.last_stamp and self.last_voltage is not None:
+        verdict = self.gate.check(stamp, self.now())
+        if verdict == REPEAT and stamp == self.last_stamp:
+            if self.last_voltage is not None:
                 self.pub_voltage.publish(self.last_voltage)  # a resend: the same answer
+            return
+        if verdict == RESTART:
+            self.restart(stamp)
+        elif verdict not in ACCEPTED and verdict != REPEAT:
+            self.get_logger().warn(f'sensors stamped {stamp} ns refused ({verdict}: present '
+                                   f'{self.gate.last} ns)', throttle_duration_sec=1.0)
             return
         if self.t0 is None:  # the law's time runs from the first sample (realtime stamps
             self.t0 = stamp  # are wall-clock; lockstep starts at 0 either way)
-        self.sensors[stamp] = meas
+        self.sensors.put(stamp, meas)
         self.try_compute(stamp)
+
+    def restart(self, stamp):
+        """Follow a restarted plant: its first sample ``stamp`` [ns] starts the law afresh."""
+        self.get_logger().warn(f'the sensor stamps went back to {stamp} ns: plant restart '
+                               f'followed, the law reset')
+        self.sensors.clear()
+        window = self.gate.window_ns
+        self.fluxes.discard(lambda s: s > stamp + window)  # the old timeline's
+        self.last_stamp = stamp - 1
+        self.last_voltage = None
+        self.t0 = None
+        self.core.reset_active = True
 
     def on_flux(self, msg):
         try:
@@ -88,7 +119,13 @@ class ControllerNode(Node):
         stamp = stamp_ns(msg)
         if stamp <= self.last_stamp:
             return
-        self.fluxes[stamp] = FluxEstimate(stamp, flux, force)
+        present = self.gate.present(self.now())
+        if present is not None and stamp > present + self.gate.window_ns:
+            self.gate.counts['stamp_ahead'] += 1
+            self.get_logger().warn(f'flux stamped {stamp} ns refused ({AHEAD}: present '
+                                   f'{present} ns)', throttle_duration_sec=1.0)
+            return
+        self.fluxes.put(stamp, FluxEstimate(stamp, flux, force))
         self.try_compute(stamp)
 
     def try_compute(self, stamp):
@@ -98,8 +135,7 @@ class ControllerNode(Node):
             return
         self.last_stamp = stamp
         for store in (self.sensors, self.fluxes):  # drop this and older samples
-            for old in [s for s in store if s <= stamp]:
-                del store[old]
+            store.discard(lambda s: s <= stamp)
         self.compute(meas, flux)
 
     # -- one sample ------------------------------------------------------------------------
@@ -141,7 +177,9 @@ class ControllerNode(Node):
         self.pub_law.publish(String(data=self.core.law.NAME))
 
     def status(self):
-        values = dict(self.counts, loop_rate_hz=round(self.rate.rate(), 1),
+        values = dict(self.counts, **self.gate.counts,
+                      dropped=self.sensors.dropped + self.fluxes.dropped,
+                      loop_rate_hz=round(self.rate.rate(), 1),
                       active_law=self.core.law.NAME,
                       shadow_laws=','.join(self.core.shadows))
         level = 1 if self.counts['fallbacks'] else 0

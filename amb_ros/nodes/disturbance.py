@@ -6,7 +6,9 @@ It publishes ``disturbance`` and ``sensor_injection``; every setting changes at 
 lockstep: it answers each ``/clock`` tick of the plant with the wrench and injection of that
 sample time and of the next one (published ahead, so the plant need not wait for it).
 realtime: a wall timer at ``rate_hz`` publishes them stamped with the present time, measured
-from the first tick.
+from the first tick. A ``/clock`` stamp far ahead of the present or older than the last one
+is refused and counted (``sync.StampGate``); a plant restart (the clock from 0 again) is
+followed; the samples kept to answer a repeated tick are a bounded store.
 """
 
 from geometry_msgs.msg import WrenchStamped
@@ -19,6 +21,7 @@ from .common import (INPUT_QOS, LOOP_QOS, Diagnostics, declare_params, declare_s
 from ..core.disturbances import DisturbanceGenerator, DisturbanceParams
 from ..core.params import lookup
 from ..core.plants import PLANTS
+from .sync import ACCEPTED, REPEAT, RESTART, StampStore, window_gate
 
 
 class DisturbanceNode(Node):
@@ -33,7 +36,9 @@ class DisturbanceNode(Node):
         self.generator = DisturbanceGenerator(params, self.period_ns * 1e-9, len(self.dofs))
         self.frame = model
         self.published = 0
-        self.sent = {}  # stamp -> (wrench, injection) of the samples published ahead
+        self.sent = StampStore(8)  # stamp -> (wrench, injection) of the samples sent ahead
+        self.sent_last = None      # the latest stamp published [ns]
+        self.gate = window_gate('lockstep', self.period_ns)  # /clock: no other clock
         self.start_ns = None
         self.pub_wrench = self.create_publisher(WrenchStamped, 'disturbance', LOOP_QOS)
         self.pub_injection = self.create_publisher(JointState, 'sensor_injection', LOOP_QOS)
@@ -52,15 +57,23 @@ class DisturbanceNode(Node):
         is answered from the cache. A parameter change therefore acts one sample later.
         """
         stamp = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        verdict = self.gate.check(stamp)
+        if verdict == RESTART:
+            self.get_logger().warn(f'/clock went back to {stamp} ns: plant restart followed')
+            self.sent.clear()
+            self.sent_last = None
+        elif verdict not in ACCEPTED and verdict != REPEAT:
+            self.get_logger().warn(f'/clock {stamp} ns refused ({verdict}: present '
+                                   f'{self.gate.last} ns)', throttle_duration_sec=1.0)
+            return
         for k_stamp in (stamp, stamp + self.period_ns):
             if k_stamp in self.sent:
                 if k_stamp == stamp:  # a resend of sample k
-                    self.pub_injection.publish(self.sent[k_stamp][1])
-                    self.pub_wrench.publish(self.sent[k_stamp][0])
-            elif not self.sent or k_stamp > max(self.sent):
+                    self.pub_injection.publish(self.sent.get(k_stamp)[1])
+                    self.pub_wrench.publish(self.sent.get(k_stamp)[0])
+            elif self.sent_last is None or k_stamp > self.sent_last:
                 self.publish(k_stamp, None)
-        for old in [s for s in self.sent if s < stamp]:
-            del self.sent[old]
+        self.sent.discard(lambda s: s < stamp)
 
     def on_timer(self):
         now = self.get_clock().now().nanoseconds
@@ -81,7 +94,8 @@ class DisturbanceNode(Node):
         w.torque.x, w.torque.y, w.torque.z = (float(v) for v in torque)
         injection = joint_state(stamp, self.dofs, injected[0], frame_id=self.frame)
         if self.timing == 'lockstep':  # kept to answer a resend of the tick
-            self.sent[stamp] = (msg, injection)
+            self.sent.put(stamp, (msg, injection))
+            self.sent_last = stamp
         self.pub_injection.publish(injection)
         self.pub_wrench.publish(msg)
         self.published += 1
@@ -89,7 +103,8 @@ class DisturbanceNode(Node):
     def status(self):
         p = self.generator.params
         return 0, 'ok', {'kind': p.kind, 'channel': p.channel, 'amplitude': p.amplitude,
-                         'published': self.published}
+                         'published': self.published, **self.gate.counts,
+                         'dropped': self.sent.dropped}
 
 
 def main(args=None):

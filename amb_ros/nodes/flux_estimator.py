@@ -3,6 +3,10 @@
 
 It propagates with the voltage of the previous sample; in lockstep it holds sensor sample k
 until the voltage stamped k-1 has arrived, so the result does not depend on message order.
+Stamps pass ``sync.StampGate`` (a sample far ahead or older than the last one is refused and
+counted, a plant restart resets the filter and is followed); voltages beyond the largest
+command a controller can send (``sync.COMMAND_MAX``) are refused and counted, and the
+voltages kept by stamp are a bounded store.
 """
 
 from rclpy.node import Node
@@ -12,6 +16,8 @@ from .common import (INPUT_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter, ac
                      declare_params, declare_rig, declare_structural, joint_state, read_joint,
                      run_node, stage_changes, stamp_ns)
 from ..core.estimators import EstimatorParams, FluxEstimator
+from .sync import (ACCEPTED, COMMAND_MAX, REPEAT, RESTART, StampStore, clock_is_timebase,
+                   window_gate)
 
 
 class FluxEstimatorNode(Node):
@@ -24,7 +30,10 @@ class FluxEstimatorNode(Node):
         self.plant = declare_rig(self, model)
         self.period_ns = int(round(1e9 / rate))
         self.estimator = FluxEstimator(self.plant, params, self.period_ns * 1e-9)
-        self.voltages = {}        # stamp -> voltage, the last few
+        self.voltages = StampStore(64)  # stamp -> voltage, the last few
+        self.gate = window_gate(self.timing, self.period_ns)
+        self.trust_clock = clock_is_timebase(self.timing,
+                                             self.get_parameter('use_sim_time').value)
         self.held = None          # lockstep: sensors waiting for the voltage of k-1
         self.last = None          # (stamp, flux message) of the last estimate
         self.first = None
@@ -37,16 +46,26 @@ class FluxEstimatorNode(Node):
         stage_changes(self, self.estimator.prepare, self.estimator.commit)
         Diagnostics(self, self.status)
 
+    def now(self):
+        """Return the node's clock [ns] when it is the stamps' timebase, else None."""
+        return self.get_clock().now().nanoseconds if self.trust_clock else None
+
     def on_voltage(self, msg):
         try:
-            (v,) = read_joint(msg, self.plant.COILS, ('effort',))
-        except BadMessage:
+            (v,) = read_joint(msg, self.plant.COILS, ('effort',),
+                              {'effort': (-COMMAND_MAX, COMMAND_MAX)})
+        except BadMessage as err:
             self.counts['rejected'] += 1
+            self.get_logger().warn(f'voltage rejected: {err}', throttle_duration_sec=1.0)
             return
         stamp = stamp_ns(msg)
-        self.voltages[stamp] = v
-        if len(self.voltages) > 64:
-            self.voltages.pop(min(self.voltages))
+        present = self.gate.present(self.now())
+        if present is not None and stamp > present + self.gate.window_ns:
+            self.gate.counts['stamp_ahead'] += 1
+            self.get_logger().warn(f'voltage stamped {stamp} ns refused (ahead of the '
+                                   f'present {present} ns)', throttle_duration_sec=1.0)
+            return
+        self.voltages.put(stamp, v)
         if self.held is not None and stamp == self.held.stamp_ns - self.period_ns:
             meas, self.held = self.held, None
             self.estimate(meas)
@@ -55,9 +74,21 @@ class FluxEstimatorNode(Node):
         meas = accept_sensors(self, msg)
         if meas is None:
             return
-        if self.last is not None and meas.stamp_ns <= self.last[0]:
-            if meas.stamp_ns == self.last[0]:  # a resend: answer the same again
-                self.pub.publish(self.last[1])
+        verdict = self.gate.check(meas.stamp_ns, self.now())
+        if verdict == REPEAT:
+            if self.last is not None and meas.stamp_ns == self.last[0]:
+                self.pub.publish(self.last[1])  # a resend: answer the same again
+            return
+        if verdict == RESTART:
+            self.get_logger().warn(f'the sensor stamps went back to {meas.stamp_ns} ns: plant '
+                                   f'restart followed, the filter reset')
+            window = self.gate.window_ns
+            self.voltages.discard(lambda s: s > meas.stamp_ns + window)
+            self.held, self.last, self.first = None, None, None
+            self.estimator.reset()
+        elif verdict not in ACCEPTED:
+            self.get_logger().warn(f'sensors stamped {meas.stamp_ns} ns refused ({verdict}: '
+                                   f'present {self.gate.last} ns)', throttle_duration_sec=1.0)
             return
         if self.first is None:
             self.first = meas.stamp_ns
@@ -73,7 +104,7 @@ class FluxEstimatorNode(Node):
         if self.timing == 'lockstep':
             v_prev = self.voltages.get(previous)
         else:  # realtime: the latest voltage is the one held by the plant
-            v_prev = self.voltages[max(self.voltages)] if self.voltages else None
+            v_prev = self.voltages.latest()
         est = self.estimator.update(meas, v_prev)
         alg = self.plant.flux_from_current(meas.gaps, meas.currents)
         self.residual = float(abs(est.flux - alg).max())
@@ -85,7 +116,8 @@ class FluxEstimatorNode(Node):
         self.rate.tick()
 
     def status(self):
-        values = dict(self.counts, loop_rate_hz=round(self.rate.rate(), 1),
+        values = dict(self.counts, **self.gate.counts, dropped=self.voltages.dropped,
+                      loop_rate_hz=round(self.rate.rate(), 1),
                       method=self.estimator.params.method, residual_wb=f'{self.residual:.3e}')
         return 0, 'ok', values
 

@@ -8,6 +8,19 @@ publishes the sensors of k, waits for the voltage stamped k and then integrates 
 Watchdog: with no valid voltage for ``watchdog_ms`` the coils are de-energized (0 V, they
 free-wheel through R and the rotor lands on the backup bearing) until voltages return; in
 lockstep the plant waits ``lockstep_timeout_s``, reports on ``/diagnostics`` and stops.
+
+Start: in both timings the first sample waits until the loop's peers are matched (the
+sensors subscribers ``expected_subscribers``, the controller's voltage, the estimator's flux,
+and, with a recorder expected, every subscriber of the plant's topics that the graph shows),
+logging what is missing every 2 s; realtime starts anyway after ``START_WAIT_S``. So a
+recorder started first records every sample from the first.
+
+Hostile input: voltages beyond ``voltage_bound``, wrenches beyond ``sync.wrench_bound`` and
+sensor injections beyond ``sync.injection_bound`` are refused and counted; stamps ahead of the
+present sample or older than the last accepted are refused and counted; the stores by stamp
+are bounded. A sub-step the integrator had to rescue (an input or rate so large that the
+state would not be finite or would pass the backup bearing) reports ERROR on
+``/diagnostics``; the rotor is then held by the backup bearing.
 """
 
 import time
@@ -24,6 +37,11 @@ from .common import (INPUT_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter, de
                      stage_changes, stamp_ns)
 from ..core.plant_runner import PlantRunner
 from ..core.plants import PlantParams
+from .sync import (ACCEPTED, AHEAD_SAMPLES, REPEAT, StampStore, check_wrench, injection_bound,
+                   window_gate, wrench_bound)
+
+START_WAIT_S = 10.0   # realtime: longest wait for the peers before the first sample [s]
+START_SETTLE_S = 1.0  # every peer matched this long before the first sample [s]
 
 
 class PlantNode(Node):
@@ -51,13 +69,20 @@ class PlantNode(Node):
         self.finished = False
         self.exit_code = 0
         self.counts = {'rejected': 0, 'stale': 0, 'deadline_misses': 0, 'touchdowns': 0,
-                       'saturated': 0, 'watchdog_trips': 0}
+                       'saturated': 0, 'watchdog_trips': 0, 'stamp_ahead': 0,
+                       'stamp_backwards': 0, 'rescued_steps': 0}
+        self.rescued_seen = 0     # rescued_steps at the last diagnostics
+        self.bounds = {'wrench': wrench_bound(rate), 'injection': injection_bound()}
+        period_ns = self.runner.period_ns
+        self.gates = {'disturbance': window_gate('realtime', period_ns),
+                      'sensor_injection': window_gate('realtime', period_ns)}
+        self.window_ns = AHEAD_SAMPLES * period_ns  # lockstep: the plant is the present
         self.voltage = None          # latest valid command and its stamp
         self.voltage_stamp = -1
         self.last_valid = time.monotonic()
         self.tripped = False
         self.wrench = None
-        self.wrenches, self.injections = {}, {}  # lockstep: by stamp (sent one sample ahead)
+        self.wrenches, self.injections = StampStore(), StampStore()  # lockstep: by stamp
         self.injection = np.zeros(self.plant.ndof)
         self.rate = RateMeter()
         self.cached = None
@@ -66,6 +91,8 @@ class PlantNode(Node):
         self.ready_since = None
         self.resend_after = 0.5
         self.progress = time.monotonic()
+        self.created = time.monotonic()
+        self.reported_missing = self.created
         self.pub_sensors = self.create_publisher(JointState, 'sensors', LOOP_QOS)
         self.pub_rotor = self.create_publisher(JointState, 'truth/rotor', LOOP_QOS)
         self.pub_coils = self.create_publisher(JointState, 'truth/coils', LOOP_QOS)
@@ -75,10 +102,7 @@ class PlantNode(Node):
         stage_changes(self, self.prepare, self.commit)
         self.diagnostics = Diagnostics(self, self.status)
         if self.timing == 'realtime':
-            self.start_ns = self.get_clock().now().nanoseconds
-            self.last_tick = time.monotonic()
-            self.publish_sample()
-            self.create_timer(self.runner.dt, self.tick_realtime)
+            self.start_timer = self.create_timer(0.01, self.realtime_watch)
         else:
             self.pub_clock = self.create_publisher(Clock, '/clock', LOOP_QOS)
             self.create_timer(0.01, self.lockstep_watch)
@@ -92,7 +116,10 @@ class PlantNode(Node):
             self.counts['rejected'] += 1
             self.get_logger().warn(f'voltage rejected: {err}', throttle_duration_sec=1.0)
             return
-        self.voltage, self.voltage_stamp = v, stamp_ns(msg)
+        stamp = stamp_ns(msg)
+        if not self.stamp_ok('voltage', stamp, self.voltage_stamp, self.sample_stamp()):
+            return
+        self.voltage, self.voltage_stamp = v, stamp
         self.last_valid = time.monotonic()
         if self.tripped:
             self.tripped = False
@@ -104,12 +131,18 @@ class PlantNode(Node):
     def on_disturbance(self, msg):
         w = msg.wrench
         values = np.array([w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z])
-        if not np.all(np.isfinite(values)):
+        reason = check_wrench(values, self.bounds['wrench'])
+        if reason is not None:
             self.counts['rejected'] += 1
+            self.get_logger().warn(f'disturbance rejected: {reason}', throttle_duration_sec=1.0)
             return
-        self.wrenches[stamp_ns(msg)] = (values[:3], values[3:])
+        stamp = stamp_ns(msg)
+        if not self.input_stamp_ok('disturbance', stamp):
+            return
         if self.timing == 'realtime':
-            self.wrench = self.wrenches.pop(stamp_ns(msg))
+            self.wrench = (values[:3], values[3:])
+            return
+        self.wrenches.put(stamp, (values[:3], values[3:]))
         self.check_disturbance()
 
     def check_disturbance(self):
@@ -119,15 +152,55 @@ class PlantNode(Node):
             self.lockstep_measure()
 
     def on_injection(self, msg):
+        bound = self.bounds['injection']
         try:
-            (values,) = read_joint(msg, self.plant.DOFS, ('position',))
-        except BadMessage:
+            (values,) = read_joint(msg, self.plant.DOFS, ('position',),
+                                   {'position': (-bound, bound)})
+        except BadMessage as err:
             self.counts['rejected'] += 1
+            self.get_logger().warn(f'sensor_injection rejected: {err}',
+                                   throttle_duration_sec=1.0)
             return
-        self.injections[stamp_ns(msg)] = values
+        stamp = stamp_ns(msg)
+        if not self.input_stamp_ok('sensor_injection', stamp):
+            return
         if self.timing == 'realtime':
-            self.injection = self.injections.pop(stamp_ns(msg))
+            self.injection = values
+            return
+        self.injections.put(stamp, values)
         self.check_disturbance()
+
+    def stamp_ok(self, topic, stamp, low, high):
+        """Accept ``stamp`` in ``[low, high]`` [ns]; count and log a refusal."""
+        if low <= stamp <= high:
+            return True
+        kind = 'stamp_ahead' if stamp > high else 'stamp_backwards'
+        self.counts[kind] += 1
+        self.get_logger().warn(f'{topic} stamped {stamp} ns refused ({kind}; accepted '
+                               f'{low} .. {high} ns)', throttle_duration_sec=1.0)
+        return False
+
+    def input_stamp_ok(self, topic, stamp):
+        """
+        Check the stamp of a disturbance or injection sample.
+
+        lockstep: the present sample or one of the next few (they are sent ahead); realtime:
+        not ahead of the wall clock, not older than the last one (``sync.StampGate``).
+        """
+        if self.timing == 'lockstep':
+            ns = self.sample_stamp()
+            if ns - self.window_ns <= stamp < ns:
+                return False  # a late repeat of a sample already used: not an error
+            return self.stamp_ok(topic, stamp, ns, ns + self.window_ns)
+        gate = self.gates[topic]
+        verdict = gate.check(stamp, self.get_clock().now().nanoseconds)
+        if verdict in ACCEPTED or verdict == REPEAT:
+            return True
+        kind = 'stamp_ahead' if verdict == 'ahead' else 'stamp_backwards'
+        self.counts[kind] += 1
+        self.get_logger().warn(f'{topic} stamped {stamp} ns refused ({kind})',
+                               throttle_duration_sec=1.0)
+        return False
 
     NODE_ONLY = ('run_steps', 'lockstep_timeout_s', 'voltage_bound')
 
@@ -173,11 +246,83 @@ class PlantNode(Node):
         self.runner.advance(command, self.wrench)
         self.counts['touchdowns'] += int(self.runner.touchdown)
         self.counts['saturated'] += int(self.runner.saturated)
+        if self.runner.rescued:
+            self.counts['rescued_steps'] += 1
+            self.get_logger().error('unsound integration step (input or rate beyond the rig): '
+                                    'rotor held by the backup bearing',
+                                    throttle_duration_sec=1.0)
         self.rate.tick()
         if self.run_steps and self.runner.k >= self.run_steps:
             self.finished = True
 
+    # -- start ----------------------------------------------------------------------------
+    def missing_peers(self):
+        """
+        List what the loop still lacks before the first sample (empty when ready).
+
+        E = ``expected_subscribers`` (estimator, controller, and a recorder when 3): E
+        sensors subscribers and E voltage subscribers (the plant's own among them), the
+        voltage and flux publishers, E - 1 flux subscribers, E - 2 subscribers of the truth
+        topics (the recorder), and every subscriber the graph shows on the plant's topics
+        matched to its publisher.
+        """
+        e = self.expected
+        missing = []
+
+        def need(what, have, want):
+            if have < want:
+                missing.append(f'{what} {have} of {want}')
+
+        need('sensors subscribers', self.pub_sensors.get_subscription_count(), e)
+        need('voltage publishers', self.count_publishers('voltage'), 1)
+        need('voltage subscribers', self.count_subscribers('voltage'), e)
+        need('flux publishers', self.count_publishers('flux'), 1)
+        need('flux subscribers', self.count_subscribers('flux'), e - 1)
+        if self.wait_disturbance:
+            need('disturbance publishers', self.count_publishers('disturbance'), 1)
+            need('sensor_injection publishers', self.count_publishers('sensor_injection'), 1)
+        for pub in (self.pub_sensors, self.pub_rotor, self.pub_coils):
+            matched = pub.get_subscription_count()
+            if pub is not self.pub_sensors:
+                need(f'{pub.topic_name} subscribers', matched, e - 2)
+            need(f'{pub.topic_name} subscribers matched', matched,
+                 self.count_subscribers(pub.topic_name))
+        return missing
+
+    def ready_to_start(self, bound=None):
+        """
+        Tell whether the first sample may go out: every peer matched ``START_SETTLE_S``.
+
+        Logs what is missing every 2 s; after ``bound`` [s] (realtime) it starts anyway.
+        """
+        now = time.monotonic()
+        missing = self.missing_peers()
+        if not missing:
+            if self.ready_since is None:
+                self.ready_since = now
+            return now - self.ready_since > START_SETTLE_S
+        self.ready_since = None
+        if bound is not None and now - self.created > bound:
+            self.get_logger().warn(f'starting after {bound:g} s without: {", ".join(missing)}')
+            return True
+        if now - self.reported_missing >= 2.0:
+            self.reported_missing = now
+            self.get_logger().info(f'waiting for the loop: {", ".join(missing)}')
+        return False
+
     # -- realtime --------------------------------------------------------------------------
+    def realtime_watch(self):
+        """Start the realtime loop once its peers are matched (or after ``START_WAIT_S``)."""
+        if self.state != 'starting' or not self.ready_to_start(START_WAIT_S):
+            return
+        self.start_timer.cancel()
+        self.state = 'running'
+        self.start_ns = self.get_clock().now().nanoseconds
+        self.last_tick = time.monotonic()
+        self.last_valid = time.monotonic()
+        self.publish_sample()
+        self.create_timer(self.runner.dt, self.tick_realtime)
+
     def tick_realtime(self):
         now = time.monotonic()
         if now - self.last_tick > 1.5 * self.runner.dt:  # a period was skipped
@@ -198,13 +343,8 @@ class PlantNode(Node):
     # -- lockstep --------------------------------------------------------------------------
     def lockstep_watch(self):
         if self.state == 'starting':
-            if self.graph_ready():
-                if self.ready_since is None:
-                    self.ready_since = time.monotonic()
-                elif time.monotonic() - self.ready_since > 1.0:  # let every pair match
-                    self.lockstep_begin()
-            else:
-                self.ready_since = None
+            if self.ready_to_start():
+                self.lockstep_begin()
             return
         if self.finished:
             return
@@ -219,18 +359,6 @@ class PlantNode(Node):
             self.diagnostics.publish()
             self.exit_code = 1
             self.finished = True
-
-    def graph_ready(self):
-        """Whether every peer of the loop is there (E = expected sensors subscribers)."""
-        e = self.expected
-        ok = (self.pub_sensors.get_subscription_count() >= e
-              and self.count_publishers('voltage') >= 1 and self.count_subscribers('voltage') >= e
-              and self.count_publishers('flux') >= 1
-              and self.count_subscribers('flux') >= e - 1)
-        if self.wait_disturbance:
-            ok = ok and self.count_publishers('disturbance') >= 1 and \
-                self.count_publishers('sensor_injection') >= 1
-        return ok
 
     def lockstep_begin(self):
         self.state = 'running'
@@ -251,6 +379,8 @@ class PlantNode(Node):
     def lockstep_clock(self):
         """Publish /clock of sample k, then wait for its disturbance (or measure)."""
         self.progress = time.monotonic()
+        self.created = time.monotonic()
+        self.reported_missing = self.created
         self.resend_after = 0.5
         ns = self.sample_stamp()
         self.publish_clock()
@@ -266,8 +396,7 @@ class PlantNode(Node):
         if ns in self.injections:
             self.injection = self.injections.pop(ns)
         for store in (self.wrenches, self.injections):
-            for old in [s for s in store if s < ns]:
-                del store[old]
+            store.discard(lambda s: s < ns)
         self.state = 'wait_voltage'
         self.publish_sample()
         if self.voltage_stamp == self.sample_stamp():  # answered already
@@ -288,6 +417,9 @@ class PlantNode(Node):
         level, message = 0, 'ok'
         if self.tripped or self.runner.touchdown:
             level, message = 1, 'watchdog tripped' if self.tripped else 'touchdown'
+        if self.counts['rescued_steps'] > self.rescued_seen:
+            self.rescued_seen = self.counts['rescued_steps']
+            level, message = 2, 'unsound integration step: rotor held by the backup bearing'
         if self.state == 'timed_out':
             level, message = 2, 'lockstep timed out'
         return level, message, values

@@ -29,10 +29,14 @@ ACCEPTED = (NEW, RESTART)
 
 #: Samples a stamp may lie beyond the present (the disturbance node sends one ahead).
 AHEAD_SAMPLES = 4
+#: Lockstep: how far a stamp may lie beyond the receiver's present [ns of rig time]. A node
+#: off the critical path (the estimator under a law that needs no flux) lags the loop and its
+#: shallow input queue drops samples, so its next sample may lie tens of samples ahead.
+LOCKSTEP_SLACK_NS = 1_000_000_000
 #: Consistent samples of a new, older timeline after which it is followed (a restart).
 FOLLOW_SAMPLES = 3
 #: Realtime: how far a stamp may lie ahead of the receiver's wall clock [ns] (clock offsets
-#: between hosts, scheduling); in lockstep the window is ``AHEAD_SAMPLES`` samples.
+#: between hosts, scheduling).
 REALTIME_SLACK_NS = 100_000_000
 #: Samples kept per stamp in a store.
 STORE_SIZE = 16
@@ -201,7 +205,7 @@ def window_gate(timing, period_ns):
         Sample period [ns].
 
     """
-    slack = REALTIME_SLACK_NS if timing == 'realtime' else 0
+    slack = REALTIME_SLACK_NS if timing == 'realtime' else LOCKSTEP_SLACK_NS
     return StampGate(period_ns, slack_ns=slack)
 
 

@@ -1,0 +1,296 @@
+"""
+Hostile but valid-looking input: future and restarted stamps, floods, huge values, late start.
+
+Each test reproduces one way a participant of the domain (or a bag played onto it) broke the
+rig, and checks what the node does instead: the sample is refused and counted, a restart is
+followed, the stores stay bounded, the plant's state stays finite and inside the backup
+bearing, and a recorder started first records every sample from the first. The network tests
+run on their own ROS domain (``rosnet``) with bounded waits.
+"""
+
+import time
+
+import numpy as np
+import pytest
+import rclpy
+import rclpy.executors
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from amb_ros.core.bag.reader import read_bag
+from amb_ros.core.plant_runner import PlantRunner
+from amb_ros.core.plants import PlantParams, make_plant
+from amb_ros.core.scenario import Scenario
+from amb_ros.core.simulation import simulate
+from rosnet import Network, isolate, wait_for
+
+isolate()
+
+RIGS = ('beam', 'disk', 'shaft', 'zero_bias', 'ball')
+# A short lockstep beam loop without noise (fast to run, deterministic).
+RATE = 1000.0
+LOCKSTEP = [f'/**.rate_hz:={RATE}', 'plant.start_at_equilibrium:=true',
+            'plant.initial_position:=[0.0]', 'plant.computation_delay:=false',
+            'plant.noise_position:=0.0', 'plant.noise_velocity:=0.0', 'plant.noise_current:=0.0',
+            'plant.quant_position:=0.0', 'plant.quant_current:=0.0', 'plant.b_sat:=0.0',
+            'controller.pid.omega:=100.0', 'controller.pid.current_bandwidth:=1500.0',
+            'plant.lockstep_timeout_s:=10.0']
+REALTIME = ['/**.rate_hz:=500.0', 'controller.pid.omega:=40.0', 'plant.b_sat:=0.0',
+            'controller.pid.current_bandwidth:=150.0', 'plant.watchdog_ms:=100.0',
+            'disturbance.start_time:=1000.0', 'plant.computation_delay:=false']
+START = 300  # [s] bound of a network's start (every node may compile the kernels first)
+DEEP = 1e-9  # [m] what a gap may lie beyond its stop after a rescued step (rounding)
+
+
+# -- case 4: the integrator ----------------------------------------------------------------
+@pytest.mark.parametrize('model', RIGS)
+@pytest.mark.parametrize('rate', [100.0, 500.0, 1000.0])
+def test_the_plant_stays_finite_and_inside_the_bearing_for_any_accepted_input(model, rate):
+    """
+    +-1000 V on every coil of an unlimited amplifier (``v_max`` 0) and random wrenches.
+
+    Before: the beam went NaN after 11 samples at 500 Hz, the shaft after 4.
+    """
+    plant = make_plant(model, None, PlantParams())
+    runner = PlantRunner(plant, rate)
+    rng = np.random.default_rng(7)
+    for k in range(150):
+        volts = rng.choice([-1000.0, 1000.0], plant.ncoil)
+        wrench = (rng.uniform(-1e5, 1e5, 3), rng.uniform(-1e4, 1e4, 3))
+        runner.advance(volts, wrench)
+        assert np.all(np.isfinite(runner.x)), (model, rate, k)
+        gaps = plant.gaps(runner.x[:plant.ndof])
+        assert np.all(gaps >= plant.gap_min - DEEP), (model, rate, k, gaps)
+        assert np.all(gaps <= plant.gap_max + DEEP), (model, rate, k, gaps)
+    assert runner.rescues > 0  # and the rescue was reported
+
+
+def test_non_finite_and_huge_commands_are_bounded_by_the_amplifier():
+    """An unlimited amplifier is still bounded; a NaN command applies 0 V (counted)."""
+    plant = make_plant('beam', None, PlantParams())
+    runner = PlantRunner(plant, 10_000.0)
+    runner.advance(np.array([np.nan, 1e300]))
+    assert np.all(np.isfinite(runner.x)) and runner.saturated
+
+
+@pytest.mark.parametrize('rate', ['200.0', '500.0', '1000.0', '2000.0'])
+def test_touchdown_holds_at_every_rate_of_the_shaft_pid(rate):
+    """``amb sim shaft_pid -p /**.rate_hz:=500.0``: finite, never through the backup bearing."""
+    scenario = Scenario.load('shaft_pid').override([f'/**.rate_hz:={rate}'])
+    rec = simulate(scenario, 0.5)
+    plant = rec.plant
+    q = rec['q']
+    assert np.all(np.isfinite(q))
+    gaps = q @ plant.J.T + plant.g0
+    assert gaps.min() >= plant.gap_min.min() - DEEP
+    assert gaps.max() <= plant.gap_max.max() + DEEP
+
+
+# -- the network -----------------------------------------------------------------------------
+class Peer:
+    """An in-process participant that publishes onto the loop and listens to it."""
+
+    def __init__(self, domain):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node('hostile_peer', context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.diagnostics = {}
+        self.levels = {}
+        self.rotor, self.flux = [], []
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+        self.pubs = {name: self.node.create_publisher(kind, name, qos) for name, kind in (
+            ('sensors', JointState), ('flux', JointState), ('voltage', JointState),
+            ('disturbance', WrenchStamped), ('sensor_injection', JointState))}
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diag, 50)
+        self.node.create_subscription(JointState, 'truth/rotor', self.rotor.append, 1000)
+        self.node.create_subscription(JointState, 'flux', self.flux.append, 1000)
+
+    def on_diag(self, msg):
+        for status in msg.status:
+            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+            self.levels[status.name] = (status.level[0], status.message)
+
+    def count(self, node, key):
+        return int(self.diagnostics.get(node, {}).get(key, '0'))
+
+    def spin(self, seconds=0.0):
+        end = time.monotonic() + seconds
+        self.executor.spin_once(timeout_sec=0.01)
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def joint(self, topic, ns, names, position=(), velocity=(), effort=()):
+        msg = JointState(name=list(names), position=list(position), velocity=list(velocity),
+                         effort=list(effort))
+        msg.header.stamp.sec, msg.header.stamp.nanosec = int(ns // 10**9), int(ns % 10**9)
+        self.pubs[topic].publish(msg)
+
+    def now_ns(self):
+        return time.time_ns()
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def rss_kb(pid):
+    """Resident set size of a process [kB]."""
+    with open(f'/proc/{pid}/status') as status:
+        for line in status:
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1])
+    raise AssertionError('no VmRSS')
+
+
+BEAM_SENSORS = dict(position=[5e-4, 5e-4], velocity=[0.0, 0.0], effort=[1.0, 1.0])
+
+
+def test_one_future_sensor_sample_does_not_stop_the_loop(tmp_path):
+    """
+    Case 1: a ``sensors`` message stamped 10^6 s ahead, onto a running lockstep loop.
+
+    Before: the controller and the estimator dropped every later sample (not newer than the
+    last one seen), the plant timed out. Now: refused and counted, the run completes.
+    """
+    steps = 1500
+    net = Network(tmp_path, 'beam_pid', LOCKSTEP, duration=steps / RATE, domain=1)
+    peer = Peer(net.domain)
+    try:
+        assert wait_for(lambda: peer.count('/controller', 'samples') > 50, START,
+                        spin=peer.spin), peer.diagnostics
+        for _ in range(3):
+            peer.joint('sensors', 10**15, ('A1', 'A2'), **BEAM_SENSORS)
+            peer.spin(0.05)
+        code = None
+        deadline = time.monotonic() + 120
+        while code is None and time.monotonic() < deadline:
+            peer.spin(0.1)
+            code = net.processes['plant'].poll()
+        assert code == 0, (code, net.log('plant')[-2000:])
+        peer.spin(1.5)
+        assert peer.count('/controller', 'stamp_ahead') >= 1, peer.diagnostics
+        assert peer.count('/flux_estimator', 'stamp_ahead') >= 1, peer.diagnostics
+    finally:
+        peer.close()
+        net.close()
+
+
+def test_a_restarted_lockstep_plant_is_followed(tmp_path):
+    """Case 1: a second lockstep plant (stamps from 0 again) runs to its end as the first."""
+    steps = 300
+    net = Network(tmp_path, 'beam_pid', LOCKSTEP, duration=steps / RATE, domain=2)
+    peer = Peer(net.domain)
+    try:
+        assert net.wait_plant(START) == 0, net.log('plant')[-2000:]
+        net.start('plant')
+        code = None
+        deadline = time.monotonic() + 120
+        while code is None and time.monotonic() < deadline:
+            peer.spin(0.1)
+            code = net.processes['plant'].poll()
+        assert code == 0, (code, net.log('plant')[-2000:], net.log('controller')[-2000:])
+        peer.spin(1.5)
+        assert peer.count('/controller', 'restarts') == 1, peer.diagnostics
+        assert peer.count('/flux_estimator', 'restarts') == 1, peer.diagnostics
+    finally:
+        peer.close()
+        net.close()
+
+
+def test_a_flood_of_future_flux_leaves_the_controller_flat(tmp_path):
+    """
+    Case 2: 40,000 ``flux`` messages stamped ahead; before, each was kept (+32 MB).
+
+    The controller's memory stays flat and its loop keeps running.
+    """
+    net = Network(tmp_path, 'beam_pid', LOCKSTEP, domain=3)  # runs until stopped
+    peer = Peer(net.domain)
+    try:
+        assert wait_for(lambda: peer.count('/controller', 'samples') > 50, START,
+                        spin=peer.spin), peer.diagnostics
+        pid = net.processes['controller'].pid
+        before = rss_kb(pid)
+        base = 10**15
+        for k in range(40_000):
+            peer.joint('flux', base + k * 10**6, ('A1', 'A2'), position=[1e-5, 1e-5],
+                       effort=[1.0, 1.0])
+            if k % 200 == 0:
+                peer.spin(0.02)
+        samples = peer.count('/controller', 'samples')
+        peer.spin(3.0)
+        grown = rss_kb(pid) - before
+        assert grown < 8_000, f'controller RSS grew by {grown} kB'
+        assert peer.count('/controller', 'samples') > samples  # the loop runs on
+        assert peer.count('/controller', 'stamp_ahead') > 0, peer.diagnostics
+    finally:
+        peer.close()
+        net.close()
+
+
+def test_huge_wrench_injection_and_voltage_are_refused(tmp_path):
+    """
+    Case 3: 1e308 on ``disturbance``, ``sensor_injection`` and ``voltage`` of a realtime loop.
+
+    Before: the plant's state went NaN for good, the injection had no bound, and the blended
+    estimator's every later flux was non-finite. Now each is refused and counted; the rotor
+    stays finite and the estimates finite.
+    """
+    net = Network(tmp_path, 'beam_pid', REALTIME + ['flux_estimator.method:=blended'],
+                  'realtime', domain=4)
+    peer = Peer(net.domain)
+    try:
+        assert wait_for(lambda: peer.count('/controller', 'samples') > 200, START,
+                        spin=peer.spin), peer.diagnostics
+        rejected = peer.count('/plant', 'rejected')
+        for _ in range(3):
+            now = peer.now_ns()
+            wrench = WrenchStamped()
+            wrench.header.stamp.sec, wrench.header.stamp.nanosec = now // 10**9, now % 10**9
+            wrench.header.frame_id = 'beam'
+            w = wrench.wrench
+            w.force.x = w.force.y = w.force.z = 1e308
+            w.torque.x = w.torque.y = w.torque.z = 1e308
+            peer.pubs['disturbance'].publish(wrench)
+            peer.joint('sensor_injection', now, ('theta',), position=[1e308])
+            peer.joint('voltage', now, ('A1', 'A2'), effort=[1e308, 1e308])
+            peer.spin(0.1)
+        peer.rotor.clear()
+        peer.flux.clear()
+        peer.spin(3.0)
+        assert peer.rotor and peer.flux
+        positions = np.array([m.position for m in peer.rotor])
+        assert np.all(np.isfinite(positions)) and np.all(np.abs(positions) < 0.0081)
+        assert all(np.all(np.isfinite(m.position)) for m in peer.flux)
+        assert peer.count('/plant', 'rejected') >= rejected + 6, peer.diagnostics['/plant']
+        assert peer.count('/flux_estimator', 'rejected') >= 3, peer.diagnostics
+    finally:
+        peer.close()
+        net.close()
+
+
+def test_a_recorder_started_first_records_every_sample_from_the_first(tmp_path):
+    """
+    Case 8: realtime, every node started by hand, the recorder first.
+
+    Before: the plant published from its construction and the recorder missed the first
+    89-1481 samples. Now the plant waits until its subscribers are matched.
+    """
+    steps = 400
+    net = Network(tmp_path, 'beam_pid', REALTIME + [f'plant.run_steps:={steps}'],
+                  'realtime', domain=0)
+    try:
+        assert net.wait_plant(START) == 0, net.log('plant')[-2000:]
+        time.sleep(1.0)
+    finally:
+        net.close()
+    data = read_bag(net.bag)
+    for topic in ('sensors', 'truth/rotor', 'truth/coils'):
+        stamps = data.joint(topic).stamp_ns
+        # samples 0 .. steps (the last may be lost at the plant's exit)
+        assert len(stamps) in (steps, steps + 1), (topic, len(stamps))
+        assert np.all(np.diff(stamps) == 2_000_000)
