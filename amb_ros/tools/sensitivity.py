@@ -26,6 +26,7 @@ from ..core.sensitivity.measurement import (BASE_OVERRIDES, evaluate, measure, o
                                             signals)
 
 PLAN_KEY = 'sensitivity_plan'
+AMPLITUDE = 0.01  # default excitation, share of the DOF's clearance
 
 
 def _fail(message):
@@ -56,8 +57,9 @@ def default_band(scenario):
     return 1.0, float(max(2.0, round(top)))
 
 
-def _plan_dict(plan, dof_index, amplitude):
-    return {'signal': plan.signal, 'rate_hz': plan.rate_hz, 'samples': plan.samples,
+def _plan_dict(plan, dof_index, amplitude, band):
+    return {'band': list(band), 'signal': plan.signal, 'rate_hz': plan.rate_hz,
+            'samples': plan.samples,
             'windows': [list(map(int, w)) for w in plan.windows], 'start': plan.start,
             'nperseg': plan.nperseg, 'periodic': plan.periodic,
             'frequencies': (None if plan.frequencies is None
@@ -170,12 +172,12 @@ def measure_scenario(args, scenario, out):
     for name in dofs:
         j = plant.DOFS.index(name)
         amplitude = (args.amplitude if args.amplitude is not None
-                     else 0.02 * float(np.atleast_1d(plant.clearance_box())[j]))
+                     else AMPLITUDE * float(np.atleast_1d(plant.clearance_box())[j]))
         plan = make_plan(signal, scenario.rate_hz(), band, amplitude, args.resolution)
         bag = out / name
         if bag.exists():
             raise ValueError(f'bag {bag} already exists')
-        meta = {PLAN_KEY: _plan_dict(plan, j, amplitude)}
+        meta = {PLAN_KEY: _plan_dict(plan, j, amplitude, band)}
         if args.network:
             overrides = (list(args.param) + list(BASE_OVERRIDES) + list(plan.overrides)
                          + [f'disturbance.injection_dof:={j}'])
@@ -231,8 +233,9 @@ def analyze_bag(args, path):
     for j in dofs:
         e, vi = signals(rec, j, plant)
         plan = (_plan_from(stored) if stored and int(stored['dof_index']) == j
-                else detect_plan(e, rate, args.resolution))
-        band = tuple(args.band) if args.band else None
+                else detect_plan(e, rate, args.resolution or 1.0))
+        band = tuple(args.band) if args.band else (
+            tuple(stored['band']) if stored and stored.get('band') else None)
         result = evaluate(plan, e, vi, plant.DOFS[j], band, tuple(args.zones),
                           args.min_coherence)
         result.update(signal=plan.signal, bag=str(path), source='bag')
@@ -305,8 +308,9 @@ def plot(results, path, title='', limits=est.ZONE_LIMITS):
         a_coh.semilogx(f, r['coherence'], '.', color=color, label=label)
     for limit, name in zip(limits, ('A/B', 'B/C', 'C/D')):
         a_gs.axhline(20.0 * math.log10(limit), color='0.4', lw=0.8, ls=':')
-        a_gs.text(0.01, 20.0 * math.log10(limit), f' zone {name} ({limit:g})', color='0.3',
-                  va='bottom', transform=a_gs.get_yaxis_transform())
+        a_gs.text(0.99, 20.0 * math.log10(limit), f'zone {name} |Gs| = {limit:g} ',
+                  color='0.3', va='bottom', ha='right', fontsize=7,
+                  transform=a_gs.get_yaxis_transform())
     a_go.axhline(0.0, color='0.4', lw=0.8, ls=':')
     p_go.axhline(-180.0, color='0.4', lw=0.8, ls=':')
     p_go.axhline(180.0, color='0.4', lw=0.8, ls=':')
@@ -337,7 +341,7 @@ def main(args):
     try:
         if args.amplitude is not None and not (0.0 < args.amplitude <= 1e-2):
             raise ValueError(f'--amplitude {args.amplitude:g} must be in (0, 0.01]')
-        if args.resolution <= 0.0:
+        if args.resolution is not None and args.resolution <= 0.0:
             raise ValueError(f'--resolution {args.resolution:g} must be > 0')
         if len(args.zones) != 3 or not (0.0 < args.zones[0] < args.zones[1] < args.zones[2]):
             raise ValueError('--zones needs three increasing limits > 0')
@@ -393,10 +397,11 @@ def add_parser(sub):
                    help='frequency band [Hz] (default 1 Hz to ten times the loop bandwidth, '
                         'below 0.4 of the rate)')
     p.add_argument('--amplitude', type=float,
-                   help='excitation amplitude [m or rad] (default 2 %% of the DOF\'s '
+                   help='excitation amplitude [m or rad] (default 1 %% of the DOF\'s '
                         'clearance; a multisine: sqrt(2) times its rms)')
-    p.add_argument('--resolution', type=float, default=1.0,
-                   help='line spacing [Hz] (default 1)')
+    p.add_argument('--resolution', type=float,
+                   help='line spacing [Hz] (default: 30 log-spaced lines per decade for '
+                        'the stepped sine, 1 Hz for multisine and chirp)')
     p.add_argument('--zones', nargs=3, type=float, default=list(est.ZONE_LIMITS),
                    metavar=('AB', 'BC', 'CD'),
                    help='peak |Gs| zone boundaries, linear (default 3 4 5)')

@@ -4,8 +4,8 @@ Excitation plans for the sensor injection: stepped sine, multisine, chirp.
 Every plan is expressed with the disturbance generator's ``injection_*`` parameters (and, for
 the stepped sine, scripted changes of them), so the same plan runs in ``amb sim`` and through
 the node network. Sample-exact periodicity: a stepped-sine line has ``m`` cycles in ``W``
-samples (``f = m rate / W``), and each line lasts a whole number of its windows, so the sine
-ends at phase 0 where the next one starts (no jump); a multisine's base frequency is
+samples (``f = m rate / W``) after its settling time, and starts with the phase the previous
+line ended with (no jump); a multisine's base frequency is
 ``rate / P`` with ``P`` samples per period.
 """
 
@@ -75,14 +75,15 @@ def _check_band(band, rate_hz):
     return f1, f2
 
 
-def stepped_sine(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, cycles=2,
-                 window_min=0.02, settle_windows=1, lines=None):
+def stepped_sine(rate_hz, band, amplitude, resolution=None, lead_in=0.2, cycles=1,
+                 window_min=0.1, settle=0.3, lines=None, per_decade=30):
     """
-    Plan a stepped sine over ``band``: a line every ``resolution`` Hz (or the ``lines``).
+    Plan a stepped sine over ``band``: log-spaced lines, or one every ``resolution`` Hz.
 
-    Each line: ``settle_windows`` windows to settle, then one evaluated window of ``m``
-    cycles (``m >= cycles``, window >= ``window_min`` s). The injection starts after
-    ``lead_in`` s with the loop settled.
+    Each line: ``settle`` s to settle, then one evaluated window of ``m`` whole cycles in
+    ``W`` samples (``m >= cycles``, window >= ``window_min`` s; the line's frequency is
+    ``m rate / W``). A line starts at the phase the previous one ended with (``start_time``
+    shifted), so the excitation has no jump. The injection starts after ``lead_in`` s.
 
     Parameters
     ----------
@@ -92,18 +93,20 @@ def stepped_sine(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, cycles=2
         First and last line [Hz].
     amplitude : float
         Sine amplitude [m or rad].
-    resolution : float
-        Line spacing [Hz].
+    resolution : float, optional
+        Line spacing [Hz]; by default ``per_decade`` log-spaced lines per decade.
     lead_in : float
         Quiet time before the first line [s].
     cycles : int
         Least cycles per evaluated window.
     window_min : float
         Least evaluated window [s].
-    settle_windows : int
-        Windows of settling before the evaluated one.
+    settle : float
+        Settling time of each line [s].
     lines : array_like, optional
-        Target line frequencies [Hz] (instead of the resolution grid).
+        Target line frequencies [Hz] (instead of the grid).
+    per_decade : int
+        Lines per decade of the default grid.
 
     Returns
     -------
@@ -111,27 +114,38 @@ def stepped_sine(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, cycles=2
 
     """
     f1, f2 = _check_band(band, rate_hz)
-    if lines is None:
+    if lines is None and resolution is None:
+        count = max(2, int(math.ceil(per_decade * math.log10(f2 / f1))) + 1)
+        targets = np.geomspace(f1, f2, count)
+    elif lines is None:
         targets = np.arange(f1, f2 + 0.5 * resolution, resolution)
     else:
         targets = np.asarray(lines, dtype=float)
     k = int(round(lead_in * rate_hz))
+    settle_n = int(math.ceil(settle * rate_hz))
     windows, events, freqs = [], [], []
+    phase = 0.0  # cycles of the previous line at the boundary (mod 1)
+    start0 = None
     for target in targets:
         m = max(int(cycles), int(math.ceil(window_min * target)))
         width = int(round(m * rate_hz / target))
         f = m * rate_hz / width
         when = k / rate_hz
+        start = when - phase / f  # the sine continues with the phase it had
+        if start < 0.0:
+            start += math.ceil(-start * f) / f  # whole cycles later: the same phase
+        start0 = start if start0 is None else start0
         events.append((when, f'disturbance.injection_frequency:={float(f)!r}'))
-        events.append((when, f'disturbance.start_time:={when!r}'))
-        k += settle_windows * width
+        events.append((when, f'disturbance.start_time:={float(start)!r}'))
+        k += settle_n
         windows.append((k, width, m))
         freqs.append(f)
         k += width
+        phase = ((k / rate_hz - start) * f) % 1.0
     overrides = ['disturbance.injection_kind:=sine',
                  f'disturbance.injection_amplitude:={float(amplitude)!r}',
                  f'disturbance.injection_frequency:={float(freqs[0])!r}',
-                 f'disturbance.start_time:={lead_in!r}', 'disturbance.duration:=0.0']
+                 f'disturbance.start_time:={float(start0)!r}', 'disturbance.duration:=0.0']
     return Plan('stepped_sine', rate_hz, k, overrides, events, windows,
                 frequencies=np.array(freqs))
 
@@ -218,9 +232,15 @@ def chirp(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, sweep=4.0):
                 periodic=False)
 
 
-def make_plan(signal, rate_hz, band, amplitude, resolution=1.0, **options):
-    """Build the plan of ``signal`` (one of ``SIGNALS``); see the functions of each."""
+def make_plan(signal, rate_hz, band, amplitude, resolution=None, **options):
+    """
+    Build the plan of ``signal`` (one of ``SIGNALS``); see the functions of each.
+
+    ``resolution`` None: log-spaced lines for the stepped sine, 1 Hz for the others.
+    """
     if signal not in SIGNALS:
         raise ValueError(f'unknown signal {signal!r}; signals: {", ".join(SIGNALS)}')
+    if resolution is None and signal != 'stepped_sine':
+        resolution = 1.0
     return {'stepped_sine': stepped_sine, 'multisine': multisine,
             'chirp': chirp}[signal](rate_hz, band, amplitude, resolution, **options)

@@ -137,7 +137,7 @@ def run_plan(scenario, plan, dof_index, extra=()):
 
 
 def measure(scenario, dof_index, signal='stepped_sine', band=(1.0, 100.0), amplitude=1e-6,
-            resolution=1.0, limits=est.ZONE_LIMITS, check_linearity=True, recording=False,
+            resolution=None, limits=est.ZONE_LIMITS, check_linearity=True, recording=False,
             **options):
     """
     Measure the sensitivity of one DOF of a scenario in process.
@@ -154,8 +154,8 @@ def measure(scenario, dof_index, signal='stepped_sine', band=(1.0, 100.0), ampli
         Band [Hz].
     amplitude : float
         Excitation amplitude [m or rad].
-    resolution : float
-        Line spacing [Hz].
+    resolution : float, optional
+        Line spacing [Hz] (``excitation.make_plan``).
     limits : tuple of float
         Zone boundaries.
     check_linearity : bool
