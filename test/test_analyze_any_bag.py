@@ -382,3 +382,20 @@ def test_the_runs_overrides_are_stored_and_replay_uses_them(tmp_path):
     _, without, _ = replay(data, 'explicit_fl')
     assert np.sqrt(np.mean((without[ia] - recorded.effort[ib]) ** 2)) > 1e-3 * np.sqrt(
         np.mean(recorded.effort ** 2))
+
+
+def test_touchdowns_are_marked_from_the_true_position_at_the_backup_bearing(tmp_path):
+    from amb_ros.tools.report import events
+    plant = make_plant('disk')
+    rec = _synthetic('disk')
+    q = rec.joints['/truth/rotor'].position
+    box = plant.clearance_box()
+    assert np.max(np.abs(q)) < 0.5 * box.min()  # the orbit itself touches nothing
+    q[100:110, 0] = box[0]
+    q[300:305, 1] = -box[1]
+    data = read_bag(write_recording(rec, tmp_path / 'disk'))
+    touch = [when for when, kind, _ in events(data, plant) if kind == 'touchdown']
+    assert touch == pytest.approx([0.1, 0.3])
+    # without the rig, the flags of /diagnostics (sampled every 0.1 s here) are all there is
+    touch = [when for when, kind, _ in events(data) if kind == 'touchdown']
+    assert touch == pytest.approx([0.2])

@@ -77,9 +77,20 @@ def _bag_clock(data):
     return lambda ns: (ns - int(sensors.stamp_ns[0])) * 1e-9
 
 
-def events(data):
+def events(data, plant=None):
     """
     Events of a run to mark on the time axes.
+
+    Touchdowns come from the true rotor position when the bag has it and the rig is known
+    (a gap at its backup-bearing limit, every sample), else from ``/diagnostics`` (or the
+    flags of a simulated run).
+
+    Parameters
+    ----------
+    data : Recording
+        The run.
+    plant : Plant, optional
+        The rig, for the touchdowns from ``truth/rotor``.
 
     Returns
     -------
@@ -103,8 +114,30 @@ def events(data):
     for (_, before), (bag_ns, law) in zip(laws, laws[1:]):
         if law != before:
             out.append((clock(bag_ns), 'law', f'{before} -> {law}'))
-    out += _diagnostic_events(data, clock)
-    return sorted(out)
+    touchdowns = _contact_events(data, plant)
+    diagnosed = _diagnostic_events(data, clock)
+    if touchdowns is not None:
+        diagnosed = [e for e in diagnosed if e[1] != 'touchdown'] + touchdowns
+    return sorted(out + diagnosed)
+
+
+def _contact_events(data, plant):
+    """
+    Touchdowns from ``truth/rotor``: the first sample of each stretch at a gap limit.
+
+    A gap ``g0 + J q`` within 0.1 % of the clearance of ``gap_min`` or ``gap_max`` is at the
+    backup bearing. None when the bag has no true positions or the rig is unknown.
+    """
+    rotor = data.joint(T.TRUTH_ROTOR)
+    if plant is None or rotor is None or not len(rotor) or rotor.position.shape[1] != plant.ndof:
+        return None
+    gaps = plant.g0 + rotor.position @ plant.J.T
+    tolerance = 1e-3 * np.min(plant.g0 - plant.gap_min)
+    contact = np.any((gaps <= plant.gap_min + tolerance) | (gaps >= plant.gap_max - tolerance),
+                     axis=1)
+    starts = np.flatnonzero(contact & ~np.r_[False, contact[:-1]])
+    t = _time(rotor, data.joint(T.SENSORS).stamp_ns[0])
+    return [(float(t[k]), 'touchdown', 'backup bearing') for k in starts]
 
 
 def _diagnostic_events(data, clock):
@@ -217,7 +250,7 @@ def overview(data, out_path, title=None, plant=None):
     sensors = data.joint(T.SENSORS)
     plant = plant if plant is not None else _rig(data)
     t0 = sensors.stamp_ns[0]
-    marks = events(data)
+    marks = events(data, plant)
     fig, axes = _page(3, 2, title or Path(data.path).name)
     ax = axes[0, 0]
     t, q, names, ref = _positions(data, plant)
@@ -295,7 +328,7 @@ def _flux_panel(ax, data, plant, t0, marks):
     ax.set(title='Flux per coil (solid: true, dashed: estimated)', xlabel='time [s]',
            ylabel=unit)
     _mark(ax, marks)
-    _legend(ax, fontsize=7, ncol=2)
+    _legend(ax, fontsize=7, ncol=4 if len(colours) > 4 else 2)
 
 
 def _latency_panel(ax, data, sensors, voltage):
@@ -471,7 +504,7 @@ def effort_page(data, out_path, title=None, plant=None):
     title : str, optional
         Page title.
     plant : Plant, optional
-        Unused (the page needs no rig); accepted like the other pages.
+        The rig, for the touchdown markers (default ``find_rig``).
 
     Returns
     -------
@@ -480,7 +513,7 @@ def effort_page(data, out_path, title=None, plant=None):
     """
     sensors = data.joint(T.SENSORS)
     t0 = sensors.stamp_ns[0]
-    marks = events(data)
+    marks = events(data, plant if plant is not None else _rig(data))
     fig, axes = _page(2, 2, f'{title or Path(data.path).name}: control effort and disturbance')
     ax = axes[0, 0]
     for c, name in enumerate(sensors.names if sensors.effort.size else ()):
