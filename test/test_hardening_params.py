@@ -180,3 +180,65 @@ def test_a_running_plant_refuses_bad_and_loosening_sets_over_the_parameter_servi
         process.send_signal(2)
         out, err = process.communicate(timeout=20)
     assert process.returncode == 0, err[-2000:]
+
+
+# -- files: corrupt scenario YAML, a bag type that is not installed ---------------------------
+CORRUPT = ['/**:\n  ros__parameters:\n    model: beam\n    rate_hz: [1.0\nplant:\n  x\n',
+           '/**:\n  ros__parameters:\n\tmodel: beam\n', '- just\n- a list\n',
+           'plant: 3\n', 'plant:\n  ros__parameters: [1, 2]\n', '\x00\x01 binary: {']
+
+
+@pytest.mark.parametrize('text', CORRUPT, ids=range(len(CORRUPT)))
+def test_a_corrupt_scenario_is_one_line_and_exit_2_in_sim_run_and_a_node(tmp_path, text):
+    path = tmp_path / 'corrupt.yaml'
+    path.write_text(text)
+    amb = [sys.executable, '-m', 'amb_ros.tools.cli']
+    env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 3))
+    for command, prefix in ((amb + ['sim', str(path), '--no-bag'], 'amb sim: error:'),
+                            (amb + ['run', str(path), '--no-plot', '--bag',
+                                    str(tmp_path / 'bag')], 'amb run: error:'),
+                            ([sys.executable, '-m', 'amb_ros.nodes.recorder', '--ros-args',
+                              '--params-file', str(path)], 'recorder: error:')):
+        out = subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
+        lines = out.stderr.strip().splitlines()
+        assert out.returncode == 2, (command, out.stderr)
+        assert len(lines) == 1 and lines[0].startswith(prefix), (command, out.stderr)
+        assert 'Traceback' not in out.stdout + out.stderr
+
+
+def test_the_player_skips_a_type_that_is_not_installed_and_plays_the_rest(tmp_path):
+    from rosbags.rosbag2 import Reader, Writer
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    from amb_ros.tools.launcher import executable, stop
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg('float64 x', 'not_installed_msgs/msg/Odd'))
+    bag = tmp_path / 'mixed'
+    writer = Writer(bag, version=9)
+    writer.open()
+    odd = writer.add_connection('/odd', 'not_installed_msgs/msg/Odd', typestore=store)
+    chatter = writer.add_connection('/chatter', 'std_msgs/msg/String', typestore=store)
+    for k in range(20):
+        stamp = 1_000_000_000 + k * 10_000_000
+        writer.write(odd, stamp, store.serialize_cdr(
+            store.types['not_installed_msgs/msg/Odd'](x=float(k)), 'not_installed_msgs/msg/Odd'))
+        writer.write(chatter, stamp, store.serialize_cdr(
+            store.types['std_msgs/msg/String'](data=f'm{k}'), 'std_msgs/msg/String'))
+    writer.close()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 2))
+    copy = tmp_path / 'copy'
+    recorder = subprocess.Popen(executable('recorder') + [
+        '--ros-args', '-p', f'path:={copy}', '-p', 'topics:=[/chatter]'], env=env,
+        stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    try:
+        player = subprocess.run(executable('player') + [
+            '--ros-args', '-p', f'bag:={bag}', '-p', 'wait_for_subscribers:=1'],
+            env=env, capture_output=True, text=True, timeout=120)
+    finally:
+        stop(recorder)
+    assert player.returncode == 0, player.stderr
+    lines = [line for line in player.stderr.splitlines() if 'skipped' in line]
+    assert len(lines) == 1 and '/odd' in lines[0] and 'not_installed_msgs/msg/Odd' in lines[0]
+    assert 'Traceback' not in player.stderr + player.stdout
+    with Reader(copy) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts.get('/chatter') == 20, counts

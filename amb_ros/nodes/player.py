@@ -5,19 +5,48 @@ Raw bytes are published (no decode on the hot path). Parameters: ``bag``, ``rate
 factor), ``loop``, ``topics`` (subset), ``start_offset`` [s], ``duration`` [s] (0 = to the
 end), ``publish_clock``, ``paused`` (pause/resume at runtime) and ``wait_for_subscribers``.
 After the last message the node exits, as ``ros2 bag play`` does (``loop`` plays again).
+A topic whose message type is not installed here is skipped with a one-line note; the others
+play.
 """
 
+import sys
 import time
+from dataclasses import dataclass
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from .common import LATCHED_QOS, LOOP_QOS, run_node
+from .common import LATCHED_QOS, LOOP_QOS, declare_params, run_node
 from .recorder import message_class
 from ..core.bag import topics as T
 from ..core.bag.reader import BagError
-from ..core.params import ParameterError
+from ..core.params import Params, ParameterError, param
+
+
+@dataclass(frozen=True)
+class PlayerParams(Params):
+    """Playback settings of the player node (``bag`` and ``topics`` are declared apart)."""
+
+    rate: float = param(1.0, '', 1e-3, 1e3, 'speed factor')
+    loop: bool = param(False, '', description='start again at the end')
+    start_offset: float = param(0.0, 's', 0.0, 1e9, 'skip this much of the bag',
+                                read_only=True)
+    duration: float = param(0.0, 's', 0.0, 1e9, 'play this long (0 = to the end)',
+                            read_only=True)
+    publish_clock: bool = param(False, '', description='publish /clock from the bag time',
+                                read_only=True)
+    paused: bool = param(False, '', description='pause playback')
+    wait_for_subscribers: int = param(0, '', 0, 1000, 'start once every topic has this many '
+                                      'subscribers (0 = at once)', read_only=True)
+
+
+def installed(msgtype):
+    """Return the rclpy class of ``pkg/msg/Name``, or None when it is not installed here."""
+    try:
+        return message_class(msgtype)
+    except (ImportError, AttributeError, ValueError):
+        return None
 
 
 class PlayerNode(Node):
@@ -32,15 +61,12 @@ class PlayerNode(Node):
                 description=text, read_only=read_only)).value
 
         path = p('bag', '', 'bag folder to play')
-        self.rate = p('rate', 1.0, 'speed factor', False)
-        self.loop = p('loop', False, 'start again at the end', False)
         topics = [t for t in p('topics', [''], 'topics to play (empty: all)') if t]
-        offset = p('start_offset', 0.0, 'skip this much of the bag [s]')
-        duration = p('duration', 0.0, 'play this long [s] (0 = to the end)')
-        self.clock = p('publish_clock', False, 'publish /clock from the bag time')
-        self.paused = p('paused', False, 'pause playback', False)
-        self.wait_subscribers = p('wait_for_subscribers', 0, 'start once every topic has this '
-                                  'many subscribers (0 = at once)')
+        self.params = PlayerParams.from_dict(declare_params(self, PlayerParams))
+        self.rate, self.loop = self.params.rate, self.params.loop
+        offset, duration = self.params.start_offset, self.params.duration
+        self.clock, self.paused = self.params.publish_clock, self.params.paused
+        self.wait_subscribers = self.params.wait_for_subscribers
         self.ready_since = None
         if not path:
             raise ParameterError('parameter bag is required')
@@ -53,6 +79,12 @@ class PlayerNode(Node):
         missing = set(topics) - {c.topic for c in conns}
         if missing:
             raise ParameterError(f'topic(s) not in the bag: {", ".join(sorted(missing))}')
+        classes = {c.topic: installed(c.msgtype) for c in conns}
+        for c in conns:
+            if classes[c.topic] is None:
+                print(f'player: skipped {c.topic}: its type {c.msgtype} is not installed '
+                      f'({c.msgcount} messages)', file=sys.stderr, flush=True)
+        conns = [c for c in conns if classes[c.topic] is not None]
         start = reader.start_time + int(offset * 1e9)
         stop = start + int(duration * 1e9) if duration > 0 else None
         self.messages = [(stamp, conn.topic, bytes(data))
@@ -60,7 +92,7 @@ class PlayerNode(Node):
                          if stamp >= start and (stop is None or stamp < stop)]
         reader.close()
         self.pubs = {c.topic: self.create_publisher(
-            message_class(c.msgtype), c.topic,
+            classes[c.topic], c.topic,
             LATCHED_QOS if c.topic == T.bag_topic(T.ACTIVE_LAW) else LOOP_QOS) for c in conns}
         self.pub_clock = self.create_publisher(Clock, '/clock', LOOP_QOS) if self.clock else None
         self.index = 0
@@ -70,12 +102,14 @@ class PlayerNode(Node):
         self.create_timer(0.0005, self.tick)
 
     def on_set(self, params):
-        for param in params:
-            if param.name == 'rate' and param.value <= 0.0:
-                return SetParametersResult(successful=False, reason='rate must be > 0')
-        for param in params:
-            if param.name in ('rate', 'paused', 'loop'):
-                setattr(self, param.name, param.value)
+        changes = {p.name: p.value for p in params if p.name in PlayerParams.__dataclass_fields__}
+        try:
+            self.params = self.params.replace(**changes)
+        except ParameterError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        for name in ('rate', 'paused', 'loop'):
+            if name in changes:
+                setattr(self, name, getattr(self.params, name))
                 self.origin = None  # re-anchor the timing at the next message
         return SetParametersResult(successful=True)
 
