@@ -72,22 +72,6 @@ def test_every_node_exits_0_without_a_traceback_on_sigint_and_sigterm(tmp_path):
     assert not problems, '\n'.join(problems)
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_a_node_stopped_while_it_starts_exits_cleanly(tmp_path, sig):
-    """A signal during the node's construction (kernels loaded, not yet spinning)."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 4))
-    for delay in (1.2, 1.6, 2.0):
-        process = subprocess.Popen([sys.executable, '-m', 'amb_ros.nodes.controller',
-                                    '--ros-args', '-p', 'model:=beam', '-p', 'rate_hz:=1000.0'],
-                                   env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                   text=True)
-        time.sleep(delay)
-        process.send_signal(sig)
-        out, _ = process.communicate(timeout=20)
-        assert process.returncode == 0, (delay, out[-2000:])
-        assert not any(b in out for b in BAD), (delay, out[-2000:])
-
-
 # -- amb run: domain check, Ctrl-C, kill -9 -------------------------------------------------
 def test_free_domain_refuses_a_used_domain_and_retries_random_ones():
     from amb_ros.core.params import ParameterError

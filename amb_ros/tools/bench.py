@@ -7,7 +7,9 @@ per sample of each law against the PID on the same rig, and of each plant step a
 beam), ``bag`` (the CDR codec against rosbags' serializer; the bulk bag writer against
 rosbags' Writer fed ready bytes), ``analyze`` (a 60 s, 1 kHz bag against rosbags'
 deserializer), ``network`` (lockstep steps/s of the node network against a bare rclpy echo
-chain over the same processes; realtime stale fraction and latency at 500 Hz, 1 kHz, 2 kHz).
+chain over the same processes; realtime stale fraction and latency at 500 Hz, 1 kHz, 2 kHz),
+``soak`` (the network in realtime for 10 minutes, 1 with ``--quick``, ``AMB_SOAK_MINUTES``
+to choose: the resident memory slope of every node, from ``/proc/PID/status``).
 """
 
 import os
@@ -260,6 +262,82 @@ def bench_network(quick):
               f'{stats["loop_latency_us_p50"]:.0f} us, p99 {stats["loop_latency_us_p99"]:.0f} us')
 
 
+def rss_mb(pid):
+    """Resident set size of a process [MB] (``VmRSS`` of ``/proc/PID/status``), or None."""
+    try:
+        with open(f'/proc/{pid}/status') as status:
+            for line in status:
+                if line.startswith('VmRSS:'):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
+
+
+def rss_slope(times_s, rss, settle_s):
+    """
+    Least-squares slope of resident memory over time, after a settling time.
+
+    Parameters
+    ----------
+    times_s, rss : sequence of float
+        Sample times [s] and resident sizes [MB].
+    settle_s : float
+        Samples before this time are left out (startup allocations) [s].
+
+    Returns
+    -------
+    float or None
+        Slope [MB/min]; None with fewer than 3 samples after ``settle_s``.
+
+    """
+    t = np.asarray(times_s, dtype=float)
+    y = np.asarray(rss, dtype=float)
+    keep = t >= settle_s
+    if keep.sum() < 3:
+        return None
+    return float(np.polyfit(t[keep] / 60.0, y[keep], 1)[0])
+
+
+def bench_soak(quick):
+    """Run the realtime network for N minutes; print every node's memory slope [MB/min]."""
+    from .launcher import STOP_ORDER, start_network, stop
+    minutes = float(os.environ.get('AMB_SOAK_MINUTES', 1.0 if quick else 10.0))
+    period = 2.0 if minutes <= 2.0 else 5.0
+    settle = min(30.0, 0.2 * minutes * 60.0)
+    overrides = ['/**.rate_hz:=1000.0', 'plant.computation_delay:=false', 'plant.b_sat:=0.0',
+                 'controller.pid.omega:=40.0', 'controller.pid.current_bandwidth:=150.0',
+                 'disturbance.kind:=noise', 'disturbance.amplitude:=0.05']
+    scenario = Scenario.load('beam_pid').override(overrides).validate()
+    print(f'\n## soak (realtime beam_pid at 1 kHz, {minutes:g} min, RSS every {period:g} s, '
+          f'slope after {settle:g} s)')
+    with tempfile.TemporaryDirectory() as tmp:
+        procs, env, params, _ = start_network(scenario, 'realtime', minutes * 60.0,
+                                              Path(tmp) / 'bag')
+        samples = {name: ([], []) for name in procs}
+        start = time.monotonic()
+        try:
+            while time.monotonic() - start < minutes * 60.0:
+                now = time.monotonic() - start
+                for name, process in procs.items():
+                    value = rss_mb(process.pid) if process.poll() is None else None
+                    if value is not None:
+                        samples[name][0].append(now)
+                        samples[name][1].append(value)
+                time.sleep(period)
+        finally:
+            codes = {name: stop(procs[name]) for name in STOP_ORDER}
+            params.unlink(missing_ok=True)
+    print(f'{"node":16s} {"RSS start":>10s} {"RSS end":>10s} {"slope":>12s}  exit')
+    for name in STOP_ORDER:
+        times, rss = samples[name]
+        slope = rss_slope(times, rss, settle)
+        first = f'{rss[0]:.1f} MB' if rss else '-'
+        last = f'{rss[-1]:.1f} MB' if rss else '-'
+        shown = f'{slope:+.2f} MB/min' if slope is not None else '-'
+        print(f'{name:16s} {first:>10s} {last:>10s} {shown:>12s}  {codes[name]}')
+
+
 def main(args):
     """Run the selected sections."""
     sections = args.only or ['sim', 'laws', 'bag', 'analyze', 'network']
@@ -273,4 +351,6 @@ def main(args):
         bench_analyze(6.0 if args.quick else 60.0)
     if 'network' in sections:
         bench_network(args.quick)
+    if 'soak' in sections:
+        bench_soak(args.quick)
     return 0
