@@ -182,7 +182,7 @@ def test_settling_needs_the_error_to_stay_in_the_band_for_a_dwell_to_the_end():
 
 
 def _synthetic(model, n=600, rate=1000.0):
-    """A run of ``model`` with orbits, flux, events and a disturbance, as amb sim records."""
+    """Build a run of ``model`` with orbits, flux, events and a disturbance, as amb sim does."""
     plant = make_plant(model)
     k = np.arange(n)
     stamps = (10**9 + k * (10**9 / rate)).astype(np.int64)
