@@ -153,6 +153,7 @@ def wait_nodes(process, domain, timeout=150.0):
 def test_ctrl_c_of_amb_run_stops_the_nodes_in_order_and_still_reports(tmp_path):
     domain = BASE_DOMAIN + 3
     process = amb_run(tmp_path, domain)
+    pids = []
     try:
         pids = wait_nodes(process, domain)
         group = os.getpgid(process.pid)
@@ -163,6 +164,9 @@ def test_ctrl_c_of_amb_run_stops_the_nodes_in_order_and_still_reports(tmp_path):
     finally:
         if process.poll() is None:
             process.kill()
+        for pid in children(process.pid) + pids:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
     assert 'Traceback' not in err and 'KeyboardInterrupt' not in err, err[-3000:]
     assert process.returncode == 130, err[-3000:]
     metrics = json.loads(out.strip().splitlines()[-1])
@@ -173,6 +177,7 @@ def test_ctrl_c_of_amb_run_stops_the_nodes_in_order_and_still_reports(tmp_path):
 def test_kill_9_of_amb_run_takes_its_nodes_and_params_file_with_it(tmp_path):
     domain = BASE_DOMAIN + 4
     process = amb_run(tmp_path, domain)
+    pids = []
     try:
         pids = wait_nodes(process, domain)
         params = params_of(pids[0])
@@ -187,3 +192,5 @@ def test_kill_9_of_amb_run_takes_its_nodes_and_params_file_with_it(tmp_path):
         for pid in children(process.pid) + pids:
             if alive(pid):
                 os.kill(pid, signal.SIGKILL)
+        if process.poll() is None:
+            process.kill()

@@ -301,22 +301,25 @@ def rss_slope(times_s, rss, settle_s):
 
 def bench_soak(quick):
     """Run the realtime network for N minutes; print every node's memory slope [MB/min]."""
-    from .launcher import STOP_ORDER, start_network, stop
+    from .launcher import STOP_ORDER, domain_nodes, start_network, stop
     minutes = float(os.environ.get('AMB_SOAK_MINUTES', 1.0 if quick else 10.0))
     period = 2.0 if minutes <= 2.0 else 5.0
-    settle = min(30.0, 0.2 * minutes * 60.0)
+    settle = min(30.0, 0.2 * minutes * 60.0)  # after every node is in the graph [s]
     overrides = ['/**.rate_hz:=1000.0', 'plant.computation_delay:=false', 'plant.b_sat:=0.0',
                  'controller.pid.omega:=40.0', 'controller.pid.current_bandwidth:=150.0',
                  'disturbance.kind:=noise', 'disturbance.amplitude:=0.05']
     scenario = Scenario.load('beam_pid').override(overrides).validate()
-    print(f'\n## soak (realtime beam_pid at 1 kHz, {minutes:g} min, RSS every {period:g} s, '
-          f'slope after {settle:g} s)')
+    print(f'\n## soak (realtime beam_pid at 1 kHz, {minutes:g} min from when every node is '
+          f'up, RSS every {period:g} s, slope after {settle:g} s)')
     with tempfile.TemporaryDirectory() as tmp:
         procs, env, params, _ = start_network(scenario, 'realtime', minutes * 60.0,
                                               Path(tmp) / 'bag')
         samples = {name: ([], []) for name in procs}
-        start = time.monotonic()
         try:
+            deadline, seen = time.monotonic() + 300.0, set()
+            while not set(procs) <= seen and time.monotonic() < deadline:  # kernels loaded
+                seen.update(domain_nodes(int(env['ROS_DOMAIN_ID']), 2.0))
+            start = time.monotonic()
             while time.monotonic() - start < minutes * 60.0:
                 now = time.monotonic() - start
                 for name, process in procs.items():
