@@ -1,0 +1,31 @@
+# Bias-current PID on the beam tuned for realtime at 1 kHz (holds at 500 Hz .. 2 kHz): lift-off from A1, 0.3 N m load step
+/**:
+  ros__parameters:
+    model: beam
+    rate_hz: 1000.0
+    run_duration: 60.0
+plant:
+  ros__parameters:
+    initial_position: [-0.008]
+    v_max: 50.0
+    b_sat: 1.2
+    noise_position: 1.0e-6
+    noise_velocity: 1.0e-4
+    noise_current: 1.0e-3
+    quant_position: 1.0e-7
+    quant_current: 1.0e-3
+    computation_delay: true
+    watchdog_ms: 100.0
+controller:
+  ros__parameters:
+    law: pid
+    pid:
+      omega: 60.0
+      current_bandwidth: 300.0
+      voltage_limit: 50.0
+disturbance:
+  ros__parameters:
+    kind: step
+    channel: torque.z
+    amplitude: 0.3
+    start_time: 2.0
