@@ -117,7 +117,7 @@ def amb_run(tmp_path, domain, *extra):
 
 
 def children(pid):
-    """PIDs of the direct children of ``pid``."""
+    """Return the PIDs of the direct children of ``pid``."""
     try:
         text = open(f'/proc/{pid}/task/{pid}/children').read()
     except OSError:
