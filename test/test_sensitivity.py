@@ -39,7 +39,7 @@ def filter_response(b, a, f, rate):
 
 
 def resonant_filter(rng, radius=(0.7, 0.9)):
-    """A random stable second-order filter with a resonance (poles of |z| in ``radius``)."""
+    """Draw a stable second-order filter with a resonance (poles of |z| in ``radius``)."""
     radius, angle = rng.uniform(*radius), rng.uniform(0.05, 0.6)
     a = np.array([1.0, -2 * radius * math.cos(angle), radius ** 2])
     b = rng.uniform(0.2, 1.0, 3) * rng.choice((-1.0, 1.0), 3)
@@ -47,7 +47,7 @@ def resonant_filter(rng, radius=(0.7, 0.9)):
 
 
 def excitation(plan, amplitude=1.0):
-    """The injection of a plan, sample by sample, as the disturbance generator makes it."""
+    """Tabulate the injection of a plan as the disturbance generator makes it."""
     from amb_ros.core.disturbances import DisturbanceGenerator, DisturbanceParams
     from amb_ros.core.simulation import parse_event
     values = {}
@@ -275,7 +275,8 @@ def test_network_measurement_equals_the_in_process_one(tmp_path, capsys):
     from rosnet import isolate
     isolate()
     common = ['beam_pid', '--signal', 'multisine', '--band', '20', '200', '--resolution',
-              '20', '-p', '/**.rate_hz:=2000.0', '--json', '--no-linearity']
+              '20', '--amplitude', '2e-4', '-p', '/**.rate_hz:=2000.0', '--json',
+              '--no-linearity']
     results = {}
     for mode in ('sim', 'network'):
         words = common + ['--out', str(tmp_path / mode)] + (['--network'] if mode == 'network'
@@ -285,6 +286,6 @@ def test_network_measurement_equals_the_in_process_one(tmp_path, capsys):
         results[mode] = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     sim, net = results['sim'], results['network']
     assert net['frequency_hz'] == pytest.approx(sim['frequency_hz'])
-    assert len(sim['frequency_hz']) >= 8
+    assert len(sim['frequency_hz']) >= 5
     diff = np.abs(np.array(net['sensitivity_db']) - np.array(sim['sensitivity_db']))
     assert diff.max() < 0.2

@@ -1,7 +1,8 @@
 """
 Run a sensitivity measurement on a scenario in process, or evaluate a recording.
 
-The scenario is measured from its operating point: the plant starts at equilibrium, the
+The scenario is measured from its operating point: the plant starts at equilibrium (the
+scenario's initial state cleared), the
 scenario's own force disturbance is off (it would be a second input), the law stays the
 scenario's. Vi is what the controller sees, the DOF positions from the measured gaps
 ``J^+ (g - g0)`` (the gaps carry the injection, the sensor noise and the resolution); the
@@ -16,7 +17,9 @@ from . import estimation as est
 from .excitation import make_plan
 from ..bag import topics as T
 
-BASE_OVERRIDES = ('plant.start_at_equilibrium:=true', 'disturbance.kind:=none')
+BASE_OVERRIDES = ('plant.start_at_equilibrium:=true', 'plant.initial_position:=[]',
+                  'plant.initial_velocity:=[]', 'plant.initial_flux:=[]',
+                  'disturbance.kind:=none')
 
 
 def overridden(scenario, overrides):
@@ -48,14 +51,25 @@ def signals(rec, dof_index, plant=None):
     sensors = rec.joint(T.SENSORS)
     if inj is None or sensors is None:
         raise ValueError('the recording has no sensor_injection or no sensors topic')
-    n = min(len(inj), len(sensors))
-    gaps = sensors.position[:n]
-    order = [sensors.names.index(c) for c in plant.COILS] if set(plant.COILS) <= set(
-        sensors.names) else list(range(plant.ncoil))
-    q = (gaps[:, order] - plant.g0) @ plant.J_pinv.T
-    columns = inj.names.index(plant.DOFS[dof_index]) if plant.DOFS[dof_index] in inj.names \
-        else dof_index
-    return inj.position[:n, columns], q[:, dof_index]
+    stamps = np.asarray(sensors.stamp_ns)
+    # one injection per sensor sample, matched by header stamp (a node may publish a stamp
+    # twice: the last one counts); a sample without one had no injection
+    order = np.argsort(np.asarray(inj.stamp_ns), kind='stable')
+    inj_stamps, inj_values = np.asarray(inj.stamp_ns)[order], inj.position[order]
+    last = np.r_[inj_stamps[1:] != inj_stamps[:-1], True] if inj_stamps.size else order > 0
+    inj_stamps, inj_values = inj_stamps[last], inj_values[last]
+    e = np.zeros(stamps.size)
+    if inj_stamps.size:
+        where = np.minimum(np.searchsorted(inj_stamps, stamps), inj_stamps.size - 1)
+        found = inj_stamps[where] == stamps
+        column = (inj.names.index(plant.DOFS[dof_index]) if plant.DOFS[dof_index] in inj.names
+                  else dof_index)
+        e[found] = inj_values[where[found], column]
+    gaps = sensors.position
+    known = set(plant.COILS) <= set(sensors.names)
+    cols = [sensors.names.index(c) for c in plant.COILS] if known else list(range(plant.ncoil))
+    q = (gaps[:, cols] - plant.g0) @ plant.J_pinv.T
+    return e, q[:, dof_index]
 
 
 def evaluate(plan, e, vi, dof, band=None, limits=est.ZONE_LIMITS,
