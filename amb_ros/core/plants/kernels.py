@@ -88,19 +88,16 @@ def contact_rows(J, g0, gap_min, gap_max):
         [m]
 
     """
-    rows, lims = [], []
-    for c in range(J.shape[0]):
-        for a, lim in ((J[c], gap_min[c] - g0[c]), (-J[c], g0[c] - gap_max[c])):
-            scale = np.abs(a).max()
-            if scale == 0.0:
-                continue
-            if any(abs(lim - m) <= 1e-12 and np.abs(a - r).max() <= 1e-12 * scale
-                   for r, m in zip(rows, lims)):
-                continue
-            rows.append(np.asarray(a, dtype=float))
-            lims.append(float(lim))
-    nd = J.shape[1]
-    return np.array(rows, dtype=float).reshape(-1, nd), np.array(lims, dtype=float)
+    nc, nd = J.shape
+    # candidates in coil order: g >= gap_min (row J[c]), then g <= gap_max (row -J[c])
+    a = np.stack((J, -J), axis=1).reshape(2 * nc, nd).astype(float)
+    lim = np.stack((gap_min - g0, g0 - gap_max), axis=1).reshape(2 * nc).astype(float)
+    scale = np.abs(a).max(axis=1)
+    same = ((np.abs(lim[:, None] - lim[None, :]) <= 1e-12)
+            & (np.abs(a[:, None, :] - a[None, :, :]).max(axis=2) <= 1e-12 * scale[:, None]))
+    earlier = np.tril(same, k=-1) & (scale > 0.0)[None, :]  # an earlier row says the same
+    keep = (scale > 0.0) & ~earlier.any(axis=1)
+    return a[keep].reshape(-1, nd), lim[keep]
 
 
 # -- coil maps -----------------------------------------------------------------------------
