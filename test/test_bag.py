@@ -201,4 +201,4 @@ def test_player_refuses_a_topic_that_is_not_in_the_bag(run_scenario, tmp_path):
                                                  'topics:=[/nothing]'],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
-    assert 'not in the bag: /nothing' in out.stdout and 'Traceback' not in out.stdout + out.stderr
+    assert 'not in the bag: /nothing' in out.stderr and 'Traceback' not in out.stdout + out.stderr
