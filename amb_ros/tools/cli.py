@@ -120,7 +120,7 @@ def cmd_sim(args):
           f'(real-time factor {simulated / elapsed:.3g})', file=sys.stderr)
     options = scenario.plant_options()
     metadata = {'v_max': options.v_max, 'rig': scenario.rig('plant'),
-                'overrides': list(args.param), 'events': [list(e) for e in args.at]}
+                'overrides': list(args.param), 'events': [[float(t), a] for t, a in args.at]}
     if args.no_bag:  # the metrics of the recording itself
         from ..core.metrics import analyze
         run.custom.update(metadata)
