@@ -6,8 +6,10 @@ without the bag, against a bare compiled RK4 loop of the same plant), ``laws`` (
 per sample of each law against the PID on the same rig, and of each plant step against the
 beam), ``bag`` (the CDR codec against rosbags' serializer; the bulk bag writer against
 rosbags' Writer fed ready bytes), ``analyze`` (a 60 s, 1 kHz bag against rosbags'
-deserializer), ``network`` (lockstep steps/s of the node network against a bare rclpy echo
-chain over the same processes; realtime stale fraction and latency at 500 Hz, 1 kHz, 2 kHz),
+deserializer), ``network`` (lockstep steps/s of the node network against a bare rclpy chain
+of three processes over the loop's critical path, and against an echo chain of five; CPU
+microseconds per sample of every node; realtime stale fraction and latency at 500 Hz, 1 kHz,
+2 kHz),
 ``soak`` (the network in realtime for 10 minutes, 1 with ``--quick``, ``AMB_SOAK_MINUTES``
 to choose: the resident memory slope of every node, from ``/proc/PID/status``).
 """
@@ -210,26 +212,93 @@ def _echo_chain(hops, count, env):
                 relay.kill()
 
 
+def _loop_chain(count, env):
+    """Steps/s of the bare three-process chain over the loop's critical path."""
+    peers = [subprocess.Popen([sys.executable, '-m', 'amb_ros.tools.echo_chain', role],
+                              env=env) for role in ('loop_estimator', 'loop_controller')]
+    try:
+        out = subprocess.run([sys.executable, '-m', 'amb_ros.tools.echo_chain', 'loop_plant',
+                              str(count)], env=env, capture_output=True, text=True,
+                             timeout=180)
+        return float(out.stdout.strip().splitlines()[-1])
+    finally:
+        for peer in peers:
+            peer.send_signal(signal.SIGINT)
+            try:
+                peer.wait(5)
+            except subprocess.TimeoutExpired:
+                peer.kill()
+
+
+def cpu_s(pid):
+    """CPU time (user + system) of a running process [s] from ``/proc/PID/stat``, or None."""
+    try:
+        with open(f'/proc/{pid}/stat') as stat:
+            fields = stat.read().rsplit(')', 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _lockstep_cpu(name, duration, env):
+    """
+    CPU seconds of every node over a lockstep run of ``duration`` [s] of rig time.
+
+    The plant ends the run by itself: it is reaped with ``os.wait4`` for its own usage; the
+    others are read just before they are stopped.
+    """
+    from .launcher import start_network, stop, STOP_ORDER
+    scenario = Scenario.load(name)
+    with tempfile.TemporaryDirectory() as tmp:
+        procs, _, params, _ = start_network(scenario, 'lockstep', duration, Path(tmp) / 'bag',
+                                            domain=int(env['ROS_DOMAIN_ID']))
+        cpu = {}
+        try:
+            plant = procs['plant']
+            _, status, usage = os.wait4(plant.pid, 0)
+            plant.returncode = os.waitstatus_to_exitcode(status)
+            cpu['plant'] = usage.ru_utime + usage.ru_stime
+            for node, process in procs.items():
+                if node != 'plant':
+                    cpu[node] = cpu_s(process.pid)
+        finally:
+            for node in STOP_ORDER:
+                stop(procs[node])
+            params.unlink(missing_ok=True)
+        return cpu
+
+
 def _network_run(name, timing, duration, overrides, env):
+    """
+    Run the network; return (samples per wall second, loop timing) from its bag.
+
+    The plant stops itself after ``duration`` of samples in either timing (realtime counts
+    from its first sample, after the nodes have loaded and matched); (None, None) when the bag
+    holds fewer than two sensor samples.
+    """
     from ..core.bag.reader import read_bag
     from ..core.metrics import loop_timing
     from .launcher import start_network, stop, STOP_ORDER
     scenario = Scenario.load(name).override(overrides)
+    steps = int(round(duration * scenario.rate_hz()))
+    if timing == 'realtime':
+        scenario = scenario.override([f'plant.run_steps:={steps}'])
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
         procs, _, params, _ = start_network(scenario, timing, duration, bag,
                                             domain=int(env['ROS_DOMAIN_ID']))
         try:
-            if timing == 'lockstep':
-                procs['plant'].wait(300)
-            else:
-                time.sleep(duration + 4.0)
+            procs['plant'].wait(300)
+        except subprocess.TimeoutExpired:
+            pass
         finally:
             for node in STOP_ORDER:
                 stop(procs[node])
             params.unlink(missing_ok=True)
         data = read_bag(bag)
         sensors, voltage = data.joint('sensors'), data.joint('voltage')
+        if len(sensors) < 2:
+            return None, None
         wall = (sensors.bag_ns[-1] - sensors.bag_ns[0]) * 1e-9
         timing_stats = loop_timing(sensors.stamp_ns, sensors.bag_ns, voltage.stamp_ns,
                                    voltage.bag_ns)
@@ -237,15 +306,24 @@ def _network_run(name, timing, duration, overrides, env):
 
 
 def bench_network(quick):
-    """Lockstep network vs bare echo chain; realtime stale fraction and latency."""
+    """Lockstep network vs bare chains, CPU per sample; realtime stale fraction and latency."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     steps = 300 if quick else 2000
     print('\n## network (EventsExecutor, reliable keep-last 1000, JointState)')
     chain = _echo_chain(4, steps, env)
+    loop = _loop_chain(steps, env)
     rate, _ = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], env)
-    print(f'lockstep: network {rate:.0f} steps/s, bare echo chain of 5 processes (5 hops) '
-          f'{chain:.0f} steps/s -> {rate / chain:.2f} of the limit')
+    print(f'lockstep: network {rate:.0f} steps/s; bare three-process chain over the same '
+          f'critical path {loop:.0f} steps/s -> {rate / loop:.2f}; bare echo chain of 5 '
+          f'processes {chain:.0f} steps/s -> {rate / chain:.2f}')
+    short, long = _lockstep_cpu('beam_pid', steps / 20000.0, env), _lockstep_cpu(
+        'beam_pid', steps / 10000.0, env)  # the difference removes the startup
+    extra = steps - steps // 2
+    per_node = {n: (long[n] - short[n]) / extra * 1e6 for n in long
+                if long[n] is not None and short.get(n) is not None}
+    shown = ', '.join(f'{n} {v:.0f}' for n, v in per_node.items())
+    print(f'lockstep CPU per sample [us]: {shown}; total {sum(per_node.values()):.0f}')
     for hz in (500, 1000, 2000):
         overrides = [f'/**.rate_hz:={hz:.1f}', 'plant.computation_delay:=false',
                      'plant.b_sat:=0.0', 'controller.pid.omega:=40.0',
@@ -253,6 +331,9 @@ def bench_network(quick):
                      'disturbance.start_time:=1000.0']
         achieved, stats = _network_run('beam_pid', 'realtime', 2.0 if quick else 5.0,
                                        overrides, env)
+        if achieved is None:
+            print(f'realtime {hz:5d} Hz: the bag holds no samples')
+            continue
         if stats['stale_fraction'] is None:  # no voltage answered a sample in the bag
             print(f'realtime {hz:5d} Hz: plant ran at {achieved:7.1f} Hz '
                   f'({achieved / hz:.2f}); no voltage matched a sample')
