@@ -275,7 +275,7 @@ def test_network_measurement_equals_the_in_process_one(tmp_path, capsys):
     from rosnet import isolate
     isolate()
     common = ['beam_pid', '--signal', 'multisine', '--band', '20', '200', '--resolution',
-              '20', '--amplitude', '2e-4', '-p', '/**.rate_hz:=2000.0', '--json',
+              '20', '--amplitude', '1e-4', '-p', '/**.rate_hz:=4000.0', '--json',
               '--no-linearity']
     results = {}
     for mode in ('sim', 'network'):
@@ -289,3 +289,4 @@ def test_network_measurement_equals_the_in_process_one(tmp_path, capsys):
     assert len(sim['frequency_hz']) >= 5
     diff = np.abs(np.array(net['sensitivity_db']) - np.array(sim['sensitivity_db']))
     assert diff.max() < 0.2
+    assert sim['theory_pole_radius'] < 1.0  # a stable loop at this rate, not a limit cycle

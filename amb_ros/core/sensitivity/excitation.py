@@ -150,7 +150,7 @@ def stepped_sine(rate_hz, band, amplitude, resolution=None, lead_in=0.2, cycles=
                 frequencies=np.array(freqs))
 
 
-def multisine(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, periods=4,
+def multisine(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, periods=10,
               settle_periods=1):
     """
     Periodic multisine on every multiple of ``f0 ~ resolution`` up to the band end.
