@@ -8,6 +8,7 @@ bearing, and a recorder started first records every sample from the first. The n
 run on their own ROS domain (``rosnet``) with bounded waits.
 """
 
+import re
 import time
 
 import numpy as np
@@ -163,6 +164,8 @@ def test_one_future_sensor_sample_does_not_stop_the_loop(tmp_path):
     try:
         assert wait_for(lambda: peer.count('/controller', 'samples') > 50, START,
                         spin=peer.spin), peer.diagnostics
+        assert wait_for(lambda: peer.pubs['sensors'].get_subscription_count() >= 3, 30,
+                        spin=peer.spin)  # estimator, controller, recorder
         for _ in range(3):
             peer.joint('sensors', 10**15, ('A1', 'A2'), **BEAM_SENSORS)
             peer.spin(0.05)
@@ -172,9 +175,9 @@ def test_one_future_sensor_sample_does_not_stop_the_loop(tmp_path):
             peer.spin(0.1)
             code = net.processes['plant'].poll()
         assert code == 0, (code, net.log('plant')[-2000:])
-        peer.spin(1.5)
-        assert peer.count('/controller', 'stamp_ahead') >= 1, peer.diagnostics
-        assert peer.count('/flux_estimator', 'stamp_ahead') >= 1, peer.diagnostics
+        # counted and logged (the sim-time diagnostics stop with the run's clock)
+        for node in ('controller', 'flux_estimator'):
+            assert 'sensors stamped 1000000000000000 ns refused (ahead' in net.log(node), node
     finally:
         peer.close()
         net.close()
@@ -194,9 +197,8 @@ def test_a_restarted_lockstep_plant_is_followed(tmp_path):
             peer.spin(0.1)
             code = net.processes['plant'].poll()
         assert code == 0, (code, net.log('plant')[-2000:], net.log('controller')[-2000:])
-        peer.spin(1.5)
-        assert peer.count('/controller', 'restarts') == 1, peer.diagnostics
-        assert peer.count('/flux_estimator', 'restarts') == 1, peer.diagnostics
+        for node in ('controller', 'flux_estimator', 'disturbance'):
+            assert 'restart followed' in net.log(node), node
     finally:
         peer.close()
         net.close()
@@ -213,6 +215,8 @@ def test_a_flood_of_future_flux_leaves_the_controller_flat(tmp_path):
     try:
         assert wait_for(lambda: peer.count('/controller', 'samples') > 50, START,
                         spin=peer.spin), peer.diagnostics
+        assert wait_for(lambda: peer.pubs['flux'].get_subscription_count() >= 2, 30,
+                        spin=peer.spin)  # controller, recorder
         pid = net.processes['controller'].pid
         before = rss_kb(pid)
         base = 10**15
@@ -247,6 +251,9 @@ def test_huge_wrench_injection_and_voltage_are_refused(tmp_path):
         assert wait_for(lambda: peer.count('/controller', 'samples') > 200, START,
                         spin=peer.spin), peer.diagnostics
         rejected = peer.count('/plant', 'rejected')
+        for topic, count in (('disturbance', 2), ('sensor_injection', 2), ('voltage', 3)):
+            assert wait_for(lambda: peer.pubs[topic].get_subscription_count() >= count, 30,
+                            spin=peer.spin), topic
         for _ in range(3):
             now = peer.now_ns()
             wrench = WrenchStamped()
@@ -288,9 +295,11 @@ def test_a_recorder_started_first_records_every_sample_from_the_first(tmp_path):
         time.sleep(1.0)
     finally:
         net.close()
+    first = re.search(r'first sample stamped (\d+) ns', net.log('plant'))
+    assert first, net.log('plant')[-2000:]
     data = read_bag(net.bag)
     for topic in ('sensors', 'truth/rotor', 'truth/coils'):
         stamps = data.joint(topic).stamp_ns
-        # samples 0 .. steps (the last may be lost at the plant's exit)
-        assert len(stamps) in (steps, steps + 1), (topic, len(stamps))
+        assert stamps[0] == int(first.group(1)), topic
+        assert len(stamps) == steps + 1, (topic, len(stamps))  # samples 0 .. steps
         assert np.all(np.diff(stamps) == 2_000_000)

@@ -28,6 +28,7 @@ import time
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -321,6 +322,7 @@ class PlantNode(Node):
         self.last_tick = time.monotonic()
         self.last_valid = time.monotonic()
         self.publish_sample()
+        self.get_logger().info(f'first sample stamped {self.start_ns} ns')
         self.create_timer(self.runner.dt, self.tick_realtime)
 
     def tick_realtime(self):
@@ -408,6 +410,12 @@ class PlantNode(Node):
             self.state = 'done'
             return
         self.lockstep_clock()
+
+    def close(self):
+        """After the last of ``run_steps``: let the subscribers acknowledge it (at most 1 s)."""
+        if self.finished and self.state != 'timed_out':
+            for pub in (self.pub_sensors, self.pub_rotor, self.pub_coils):
+                pub.wait_for_all_acked(Duration(seconds=1.0))
 
     # -- health ----------------------------------------------------------------------------
     def status(self):
