@@ -194,24 +194,31 @@ def multisine(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, periods=10,
                 nperseg=period, periodic=True, frequencies=f0 * np.arange(1, count + 1))
 
 
-def chirp(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, sweep=4.0):
+def chirp(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, sweep=None, sweep_rate=3.0):
     """
-    One linear sweep over ``band`` in ``sweep`` s, Welch segments of ``1 / resolution`` s.
+    Plan one linear sweep across ``band``, Welch segments of ``1 / resolution`` s.
+
+    The sweep starts two resolutions below the band and ends two above it (within 0.45 of
+    the rate), so the band's edge bins are swept through; by default it sweeps at most
+    ``sweep_rate`` Hz/s (at least 4 s), slow enough for the response to stay quasi-stationary
+    through a resonance of a few Hz half-power width.
 
     Parameters
     ----------
     rate_hz : float
         Control rate [Hz].
     band : (float, float)
-        Start and end frequency [Hz].
+        Evaluated band [Hz].
     amplitude : float
         Sine amplitude [m or rad].
     resolution : float
         Welch resolution [Hz].
     lead_in : float
         Quiet time before the sweep [s].
-    sweep : float
+    sweep : float, optional
         Sweep time [s].
+    sweep_rate : float
+        Largest sweep rate of the default sweep time [Hz/s].
 
     Returns
     -------
@@ -219,13 +226,17 @@ def chirp(rate_hz, band, amplitude, resolution=1.0, lead_in=0.2, sweep=4.0):
 
     """
     f1, f2 = _check_band(band, rate_hz)
+    lo = max(f1 - 2.0 * resolution, 0.5 * f1)
+    hi = min(f2 + 2.0 * resolution, 0.45 * rate_hz)
+    if sweep is None:
+        sweep = max(4.0, (hi - lo) / sweep_rate)
     k0 = int(round(lead_in * rate_hz))
     n = int(round(sweep * rate_hz))
     nperseg = min(n, int(round(rate_hz / resolution)))
     overrides = ['disturbance.injection_kind:=chirp',
                  f'disturbance.injection_amplitude:={float(amplitude)!r}',
-                 f'disturbance.injection_frequency:={f1!r}',
-                 f'disturbance.frequency_end:={f2!r}',
+                 f'disturbance.injection_frequency:={lo!r}',
+                 f'disturbance.frequency_end:={hi!r}',
                  f'disturbance.start_time:={k0 / rate_hz!r}',
                  f'disturbance.duration:={n / rate_hz!r}']
     return Plan('chirp', rate_hz, k0 + n, overrides, start=k0, nperseg=nperseg,
