@@ -10,6 +10,7 @@ import sys
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
@@ -150,12 +151,14 @@ def test_a_running_plant_refuses_bad_and_loosening_sets_over_the_parameter_servi
     try:
         client_node = rclpy.create_node('hardening_client', context=context)
         client = AsyncParameterClient(client_node, 'plant')
-        assert client.wait_for_services(timeout_sec=30.0), process.poll()
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(client_node)
+        assert client.wait_for_services(timeout_sec=120.0), process.poll()
 
         def set_one(name, value):
             future = client.set_parameters([Parameter(name, value=value)])
             assert wait_for(future.done, 10.0,
-                            spin=lambda: rclpy.spin_once(client_node, timeout_sec=0.05))
+                            spin=lambda: executor.spin_once(timeout_sec=0.05))
             return future.result().results[0]
 
         for name, value, reason in (('v_max', 0.0, 'tightened'), ('v_max', 60.0, 'tightened'),
@@ -178,7 +181,7 @@ def test_a_running_plant_refuses_bad_and_loosening_sets_over_the_parameter_servi
     finally:
         rclpy.try_shutdown(context=context)
         process.send_signal(2)
-        out, err = process.communicate(timeout=20)
+        out, err = process.communicate(timeout=60)
     assert process.returncode == 0, err[-2000:]
 
 

@@ -72,6 +72,30 @@ def test_every_node_exits_0_without_a_traceback_on_sigint_and_sigterm(tmp_path):
     assert not problems, '\n'.join(problems)
 
 
+@pytest.mark.parametrize('name', ['controller', 'recorder'])
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_a_node_signalled_while_it_starts_exits_0_at_once(tmp_path, name, sig):
+    """A signal during the imports, the kernel load or the node's construction."""
+    from amb_ros.tools.launcher import executable
+    env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 4))
+    for delay in (0.3, 1.0, 2.0):
+        own = (f'path:={tmp_path / f"bag{delay}"}' if name == 'recorder'
+               else 'rate_hz:=1000.0')
+        process = subprocess.Popen(executable(name) + [
+            '--ros-args', '-p', 'model:=beam', '-p', own], env=env, stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True)
+        time.sleep(delay)
+        process.send_signal(sig)
+        try:
+            out, _ = process.communicate(timeout=15)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            out, _ = process.communicate()
+            pytest.fail(f'{name} still running 15 s after the signal at {delay} s: {out[-1500:]}')
+        assert process.returncode == 0, (delay, out[-2000:])
+        assert not any(b in out for b in BAD), (delay, out[-2000:])
+
+
 # -- amb run: domain check, Ctrl-C, kill -9 -------------------------------------------------
 def test_free_domain_refuses_a_used_domain_and_retries_random_ones():
     from amb_ros.core.params import ParameterError

@@ -423,17 +423,24 @@ class StopSignals:
     rclpy's own handler shuts the context down at once, under callbacks still running (a timer
     then publishes on a dead context: ``[FATAL] Exception in 'timers' callback``, or
     ``EventsExecutor.spin_once`` raises). Here the signal sets a flag; the loop, which wakes at
-    least every 50 ms, sees it between callbacks, closes the node and shuts rclpy down.
+    least every 50 ms, sees it between callbacks, closes the node and shuts rclpy down. Before
+    the loop spins (kernels loading, the node being built) a signal interrupts at once, which
+    ``run_node`` catches: the same clean exit, without waiting for the kernels.
     """
 
     def __init__(self):
-        self.received = None
+        from . import early_signals  # a signal during the imports
+        self.received = early_signals[-1] if early_signals else None
+        self.deferred = False  # True while spinning and closing: only the flag is set
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self.handle)
 
     def handle(self, signum, frame):
-        """Remember the signal (a second one is remembered too; the loop is ending)."""
+        """Remember the signal; interrupt the start-up, which has nothing to close yet."""
         self.received = signum
+        if not self.deferred:
+            self.deferred = True  # one interruption only
+            raise KeyboardInterrupt
 
     def __bool__(self):
         return self.received is not None
@@ -505,10 +512,13 @@ def run_node(factory, args=None, kernels=False):
     code = 0
     started = False
     try:
+        if stop:
+            raise KeyboardInterrupt
         check_params_files(args)
         if kernels:
             from ..core.warmup import compile_kernels
             compile_kernels(stretch=False)
+        started = None  # rclpy.init refusing the command line is bad input
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         started = True
         if not stop:
@@ -517,27 +527,30 @@ def run_node(factory, args=None, kernels=False):
         if node is not None and not stop:
             executor = make_executor()
             executor.add_node(node)
+            stop.deferred = True
             while not stop and rclpy.ok() and not getattr(node, 'finished', False):
                 executor.spin_once(timeout_sec=0.05)
             code = 0 if stop else getattr(node, 'exit_code', 0)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        stop.deferred = True
     except (ParameterError, ParameterException, ValueError) as err:  # bad input: one line
+        stop.deferred = True
         print(f'{name}: error: {err}', file=sys.stderr, flush=True)
         code = 2
     except RuntimeError as err:  # rcl refused the command line (e.g. a params file)
-        if started:
+        stop.deferred = True
+        if started is not None:
             raise
         print(f'{name}: error: {str(err).splitlines()[0]}', file=sys.stderr, flush=True)
         code = 2
     finally:
+        stop.deferred = True  # closing is never interrupted
         if node is not None:
             close = getattr(node, 'close', None)
             if close:
                 close()
             node.destroy_node()
-        if started:
-            rclpy.try_shutdown()
+        rclpy.try_shutdown()
         orphan_cleanup()
     if kernels:
         # Everything is closed; skip the interpreter's teardown of the compiled kernels
