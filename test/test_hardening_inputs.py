@@ -284,8 +284,9 @@ def test_a_recorder_started_first_records_every_sample_from_the_first(tmp_path):
     """
     Case 8: realtime, every node started by hand, the recorder first.
 
-    Before: the plant published from its construction and the recorder missed the first
-    89-1481 samples. Now the plant waits until its subscribers are matched.
+    Before: the plant published from its construction, so a recorder or a controller not yet
+    matched missed the first samples (89-1481 reported). Now the plant waits until its peers
+    are matched.
     """
     steps = 400
     net = Network(tmp_path, 'beam_pid', REALTIME + [f'plant.run_steps:={steps}'],
@@ -303,3 +304,6 @@ def test_a_recorder_started_first_records_every_sample_from_the_first(tmp_path):
         assert stamps[0] == int(first.group(1)), topic
         assert len(stamps) == steps + 1, (topic, len(stamps))  # samples 0 .. steps
         assert np.all(np.diff(stamps) == 2_000_000)
+    # and the loop was closed from the start (before, a plant that started before its
+    # controller had matched ran these 0.8 s without a single voltage in the bag)
+    assert len(data.joint('voltage').stamp_ns) > steps // 2
