@@ -167,6 +167,9 @@ def params_of(pid):
 
 def wait_nodes(process, domain, timeout=150.0):
     """Wait until the five nodes of ``amb run`` are in the graph; return their PIDs."""
+    # spawned once amb run's own domain check is over (a probe of ours would make it busy)
+    assert wait_for(lambda: len(children(process.pid)) == len(START_ORDER), timeout), \
+        process.poll()
     names = graph_names(domain, START_ORDER, timeout)
     assert set(START_ORDER) <= names, (sorted(names), process.poll())
     pids = children(process.pid)
