@@ -245,3 +245,19 @@ def test_the_player_skips_a_type_that_is_not_installed_and_plays_the_rest(tmp_pa
     with Reader(copy) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts.get('/chatter') == 20, counts
+
+
+@pytest.mark.parametrize('param', ['max_bag_duration:=.nan', 'max_bag_size:=-1', "path:=''",
+                                   'storage:=zip'])
+def test_a_recorder_started_with_a_bad_parameter_says_why_in_one_line(tmp_path, param):
+    from amb_ros.tools.launcher import executable
+    env = dict(os.environ, ROS_DOMAIN_ID=str(BASE_DOMAIN + 3))
+    args = executable('recorder') + ['--ros-args', '-p', param]
+    if not param.startswith('path'):
+        args += ['-p', f'path:={tmp_path / "bag"}']
+    out = subprocess.run(args, env=env, capture_output=True, text=True, timeout=60)
+    lines = out.stderr.strip().splitlines()
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    assert len(lines) == 1 and lines[0].startswith('recorder: error:'), out.stderr
+    assert param.split(':=')[0] in lines[0]
+    assert not (tmp_path / 'bag').exists()

@@ -12,6 +12,7 @@ SIGTERM. Bag time is the receive time (system clock) of each message. ``max_bag_
 
 import importlib
 import time
+from dataclasses import dataclass
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -20,8 +21,19 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from .common import LATCHED_QOS, LOOP_QOS, Diagnostics, run_node
 from ..core.bag import topics as T
 from ..core.bag.writer import open_writer, typestore
+from ..core.params import Params, param
 
 EXTRA = {'/parameter_events': T.PARAMETER_EVENT, '/clock': T.CLOCK}
+
+
+@dataclass(frozen=True)
+class RecorderParams(Params):
+    """Ranges of the recorder's parameters (all read-only; ``topics`` is checked apart)."""
+
+    path: str = param('bag', '', description='bag folder to create')
+    storage: str = param('mcap', '', description='storage plugin', choices=('mcap', 'sqlite3'))
+    max_bag_size: int = param(0, 'B', 0, 2**62, 'split after this many bytes (0 = never)')
+    max_bag_duration: float = param(0.0, 's', 0.0, 1e9, 'split after this long (0 = never)')
 
 
 def message_class(msgtype):
@@ -50,6 +62,8 @@ class RecorderNode(Node):
         self.max_seconds = self.declare_parameter('max_bag_duration', 0.0, ParameterDescriptor(
             description='split: start the next bag after this long [s] (0 = never)',
             read_only=True)).value
+        RecorderParams(path=self.path, storage=storage, max_bag_size=self.max_bytes,
+                       max_bag_duration=self.max_seconds)  # ParameterError: one line, exit 2
         self.storage = storage
         self.store = typestore()
         self.part = 0
