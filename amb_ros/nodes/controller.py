@@ -100,7 +100,7 @@ class ControllerNode(Node):
     def restart(self, stamp):
         """Follow a restarted plant: its first sample ``stamp`` [ns] starts the law afresh."""
         self.get_logger().warn(f'the sensor stamps went back to {stamp} ns: plant restart '
-                               f'followed, the law reset')
+                               f'followed, the law reset', throttle_duration_sec=1.0)
         self.sensors.clear()
         window = self.gate.window_ns
         self.fluxes.discard(lambda s: s > stamp + window)  # the old timeline's

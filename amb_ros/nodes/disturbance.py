@@ -59,7 +59,8 @@ class DisturbanceNode(Node):
         stamp = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
         verdict = self.gate.check(stamp)
         if verdict == RESTART:
-            self.get_logger().warn(f'/clock went back to {stamp} ns: plant restart followed')
+            self.get_logger().warn(f'/clock went back to {stamp} ns: plant restart followed',
+                                   throttle_duration_sec=1.0)
             self.sent.clear()
             self.sent_last = None
         elif verdict not in ACCEPTED and verdict != REPEAT:

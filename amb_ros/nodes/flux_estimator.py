@@ -81,7 +81,8 @@ class FluxEstimatorNode(Node):
             return
         if verdict == RESTART:
             self.get_logger().warn(f'the sensor stamps went back to {meas.stamp_ns} ns: plant '
-                                   f'restart followed, the filter reset')
+                                   f'restart followed, the filter reset',
+                                   throttle_duration_sec=1.0)
             window = self.gate.window_ns
             self.voltages.discard(lambda s: s > meas.stamp_ns + window)
             self.held, self.last, self.first = None, None, None
