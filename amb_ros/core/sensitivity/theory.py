@@ -16,7 +16,9 @@ The loop as ``amb sim`` runs it, linearized at its operating point, sample k:
 
 The flux estimator is part of the loop but the PID reads no flux, so it does not enter.
 ``Gs(z) = Vi / E = (I + P C)^-1`` as a state-space model; the DOF's entry is the diagonal
-one (the other axes closed). The operating point comes from a noise-free run of the loop.
+one (the other axes closed). With the generalized disturbance force as the input (held over
+the sample like the voltages) the same model gives the compliance ``Vi / d``. The operating
+point comes from a noise-free run of the loop.
 """
 
 import numpy as np
@@ -68,7 +70,7 @@ def zoh(A, B, dt):
     return e[:n, :n], e[:n, n:]
 
 
-def pid_loop(loop, x_op):
+def pid_loop(loop, x_op, force_input=False):
     """
     Closed-loop state-space model from the sensor injection E to the controller input Vi.
 
@@ -78,11 +80,14 @@ def pid_loop(loop, x_op):
         The loop (``loop.controller.law`` must be the PID).
     x_op : ndarray, shape (nx,)
         Operating point.
+    force_input : bool
+        Input the generalized disturbance force d (nd,) held over the sample instead of E
+        (``M qdd = d + ...``, the compliance ``Vi / d`` with E = 0).
 
     Returns
     -------
     (A, B, C, D)
-        Discrete model, input E (nd,), output Vi (nd,).
+        Discrete model, input E (or d) (nd,), output Vi (nd,).
 
     """
     law = loop.controller.law
@@ -100,7 +105,10 @@ def pid_loop(loop, x_op):
         from .. import plants
         rig = {**plant.rig.as_dict(), 'rotor_speed': speed}
         A, B = plants.make_plant(loop.model, rig, plant.options).linearize(x_op, v_op)
-    Ad, Bd = zoh(A, B, dt)
+    B_force = np.zeros((nx, nd))
+    B_force[nd:2 * nd] = np.linalg.inv(plant.M)
+    Ad, B_all = zoh(A, np.hstack((B, B_force)), dt)
+    Bd, Bd_force = B_all[:, :nc], B_all[:, nc:]
     # current sensor: i(g0 + J q, phi), linearized
     g_op = plant.gaps(q_op)
     Ci = np.zeros((nc, nx))
@@ -163,8 +171,11 @@ def pid_loop(loop, x_op):
     Bcl[iq] = np.diag(np.full(nd, 1.0 - a))
     C = np.zeros((nd, n))
     C[:, ix] = Sx
-    D = np.eye(nd)
-    return Acl, Bcl, C, D
+    if force_input:  # the force acts on the plant only; E = 0
+        Bcl = np.zeros((n, nd))
+        Bcl[ix] = Bd_force
+        return Acl, Bcl, C, np.zeros((nd, nd))
+    return Acl, Bcl, C, np.eye(nd)
 
 
 def frequency_response(model, f, rate_hz):
@@ -212,3 +223,28 @@ def sensitivity(scenario, f, dof_index=None):
     radius = float(np.max(np.abs(np.linalg.eigvals(model[0]))))
     diag = np.diagonal(h, axis1=1, axis2=2)
     return (diag if dof_index is None else diag[:, dof_index]), radius
+
+
+def compliance(scenario, f, dof_index):
+    """
+    Analytic compliance ``Vi / d`` of one DOF of the PID loop of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Loaded scenario (law ``pid``).
+    f : array_like
+        Frequencies [Hz].
+    dof_index : int
+        DOF (its diagonal entry: the force and the displacement of that DOF).
+
+    Returns
+    -------
+    ndarray, shape (len(f),), complex
+        Compliance [m/N or rad/(N m)].
+
+    """
+    x_op, loop = operating_point(scenario)
+    h = frequency_response(pid_loop(loop, x_op, force_input=True),
+                           np.asarray(f, dtype=float), loop.rate_hz)
+    return h[:, dof_index, dof_index]

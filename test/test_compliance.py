@@ -1,0 +1,46 @@
+"""Compliance (disturbance force -> displacement) of the running loop against the linear theory."""
+
+import numpy as np
+import pytest
+
+from amb_ros.core.plants import make_plant
+from amb_ros.core.scenario import Scenario
+from amb_ros.core.sensitivity.compliance import force_channel, force_plan, measure_compliance
+from amb_ros.core.sensitivity.excitation import stepped_sine
+from amb_ros.core.sensitivity.theory import compliance
+
+NOISE = ('noise_position', 'noise_velocity', 'noise_current', 'quant_position', 'quant_current')
+QUIET = [f'plant.{k}:=0.0' for k in NOISE]
+
+
+@pytest.mark.parametrize('name, amplitude, band', [('ball_pid', 0.05, (1.0, 300.0)),
+                                                   ('beam_pid', 0.5, (2.0, 500.0))])
+def test_measured_compliance_is_the_linearized_sampled_loop(name, amplitude, band):
+    scenario = Scenario.load(name).override(QUIET)  # noise-free: the machinery, line by line
+    result = measure_compliance(scenario, 0, 'stepped_sine', band, amplitude)
+    f = np.array(result['frequency_hz'])
+    assert len(f) > 50 and not result['dropped_hz']
+    theory = compliance(scenario, f, 0)
+    assert np.max(np.abs(np.array(result['compliance_db'])
+                         - 20.0 * np.log10(np.abs(theory)))) < 0.1
+    phase = np.array(result['compliance_phase_deg']) - np.degrees(np.angle(theory))
+    assert np.max(np.abs((phase + 180.0) % 360.0 - 180.0)) < 1.0
+    # above the loop's bandwidth the bearing no longer acts: the rotor's mass line 1 / (M w^2)
+    mass = make_plant(scenario.model(), scenario.rig('plant')).M[0, 0]
+    top = np.abs(theory[-1]) * mass * (2.0 * np.pi * f[-1]) ** 2
+    assert 0.7 < top < 1.4
+    assert np.array(result['dynamic_stiffness'])[-1] > np.min(result['dynamic_stiffness'])
+
+
+def test_force_channels_act_on_one_dof_and_plans_move_to_the_force():
+    shaft = make_plant('shaft', {})  # forces act at the tool: they tilt the shaft too
+    assert [force_channel(shaft, j)[0] for j in (2, 3)] == ['torque.y', 'torque.z']
+    with pytest.raises(ValueError, match='acts on y0 alone'):
+        force_channel(shaft, 0)
+    disk = make_plant('disk', {})
+    assert [force_channel(disk, j)[0] for j in range(disk.ndof)] == ['force.x', 'force.y']
+    plan = stepped_sine(1000.0, (5.0, 50.0), 0.1)
+    overrides, events = force_plan(plan, 'force.y')
+    assert 'disturbance.kind:=sine' in overrides and 'disturbance.channel:=force.y' in overrides
+    assert not any(o.startswith('disturbance.injection_amplitude') for o in overrides)
+    assert events and all('injection' not in change for _, change in events)
