@@ -44,3 +44,16 @@ def test_force_channels_act_on_one_dof_and_plans_move_to_the_force():
     assert 'disturbance.kind:=sine' in overrides and 'disturbance.channel:=force.y' in overrides
     assert not any(o.startswith('disturbance.injection_amplitude') for o in overrides)
     assert events and all('injection' not in change for _, change in events)
+
+
+def test_amb_sensitivity_compliance_prints_json_and_refuses_a_coupled_dof(tmp_path, capsys):
+    import json
+    from amb_ros.tools.cli import main
+    assert main(['sensitivity', 'ball_pid', '--compliance', '--json', '--band', '2', '50',
+                 '--out', str(tmp_path / 'c')]) == 0
+    (result,) = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert result['dof'] == 'x' and result['channel'] == 'force.x'
+    assert len(result['frequency_hz']) == len(result['compliance_db']) > 10
+    assert (tmp_path / 'c' / 'compliance.json').exists()
+    assert main(['sensitivity', 'shaft_pid', '--compliance', '--dof', 'y0']) == 2
+    assert 'acts on y0 alone' in capsys.readouterr().err

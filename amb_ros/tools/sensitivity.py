@@ -334,9 +334,85 @@ def plot(results, path, title='', limits=est.ZONE_LIMITS):
     return path
 
 
+def measure_compliance_of(args, scenario):
+    """Measure the compliance of every selected DOF of a scenario; return the results."""
+    from ..core.plants import make_plant
+    from ..core.sensitivity.compliance import force_channel, measure_compliance
+    plant = make_plant(scenario.model(), scenario.rig('plant'))
+    dofs = args.dof or [d for j, d in enumerate(plant.DOFS) if _has_channel(plant, j)]
+    band = tuple(args.band) if args.band else default_band(scenario)
+    results = []
+    for name in dofs:
+        if name not in plant.DOFS:
+            raise ValueError(f'unknown DOF {name}; {scenario.model()} has '
+                             f'{", ".join(plant.DOFS)}')
+        j = plant.DOFS.index(name)
+        force_channel(plant, j)  # refused with the reason when no channel acts on it alone
+        # default: a force that moves the DOF by ~1 % of its clearance at the loop bandwidth
+        omega = 2.0 * np.pi * band[1] / 10.0
+        amplitude = (args.amplitude if args.amplitude is not None else AMPLITUDE * float(
+            np.atleast_1d(plant.clearance_box())[j]) * plant.M[j, j] * omega ** 2)
+        result = measure_compliance(scenario, j, args.signal or 'stepped_sine', band,
+                                    amplitude, args.resolution, args.min_coherence)
+        result['source'] = 'amb sim'
+        results.append(result)
+    return results
+
+
+def _has_channel(plant, j):
+    from ..core.sensitivity.compliance import force_channel
+    try:
+        force_channel(plant, j)
+        return True
+    except ValueError:
+        return False
+
+
+def _print_compliance(results, out=sys.stdout):
+    for r in results:
+        print(f'{r["dof"]} ({r["channel"]}, {r["signal"]}, amplitude {r["amplitude"]:.3g}): '
+              f'peak compliance {r["peak_compliance_db"]:.2f} dB re 1 m/N or rad/(N m) at '
+              f'{r["peak_frequency_hz"]:.4g} Hz, dynamic stiffness '
+              f'{min(r["dynamic_stiffness"]):.4g} .. {max(r["dynamic_stiffness"]):.4g}; '
+              f'{len(r["frequency_hz"])} lines, {len(r["dropped_hz"])} dropped', file=out)
+
+
+def compliance_main(args):
+    """Run ``amb sensitivity SCENARIO --compliance``; return the exit code."""
+    from ..core.scenario import Scenario
+    try:
+        if (Path(args.source) / 'metadata.yaml').exists() or args.network or args.plot:
+            raise ValueError('--compliance measures a scenario in process (no bag, '
+                             '--network or --plot)')
+        if args.signal not in (None, 'stepped_sine', 'chirp'):
+            raise ValueError('--compliance takes a stepped_sine or a chirp')
+        if args.amplitude is not None and not (0.0 < args.amplitude <= 1e5):
+            raise ValueError(f'--amplitude {args.amplitude:g} N must be in (0, 1e5]')
+        scenario = overridden(Scenario.load(args.source), args.param)
+        scenario.validate()
+        results = measure_compliance_of(args, scenario)
+    except (ParameterError, ValueError, KeyError) as err:
+        return _fail(err)
+    if args.json:
+        for r in results:
+            print(json.dumps(r))
+    else:
+        _print_compliance(results)
+    out = Path(args.out) if args.out else Path('runs') / (
+        f'{scenario.name}_compliance_{time.strftime("%Y%m%d-%H%M%S")}')
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / 'compliance.json', 'w') as handle:
+        for r in results:
+            handle.write(json.dumps(r) + '\n')
+    print(f'results: {out / "compliance.json"}', file=sys.stderr)
+    return 0
+
+
 def main(args):
     """Run ``amb sensitivity`` (see ``add_parser``); return the exit code."""
     from ..core.bag.reader import BagError
+    if args.compliance:
+        return compliance_main(args)
     source = Path(args.source)
     try:
         if args.amplitude is not None and not (0.0 < args.amplitude <= 1e-2):
@@ -409,6 +485,11 @@ def add_parser(sub):
                    help='lines below this coherence are dropped and listed (default 0.9)')
     p.add_argument('--no-linearity', action='store_true',
                    help='skip the amplitude-halving repeat (in process)')
+    p.add_argument('--compliance', action='store_true',
+                   help='measure the compliance instead (force or torque on the DOF through '
+                        'the disturbance channel that acts on it alone -> displacement; '
+                        '--amplitude in N or N m; stepped_sine or chirp; writes '
+                        'compliance.json)')
     p.add_argument('--network', action='store_true',
                    help='measure through the lockstep node network (amb run) instead of '
                         'amb sim; keep it short (lockstep runs ~300 samples/s)')
