@@ -24,9 +24,18 @@ import numba
 CORE = Path(__file__).resolve().parent
 
 
+def _sources():
+    """Every core source file, sorted; the caches under ``__pycache__`` are not walked."""
+    found = []
+    for folder, subfolders, files in os.walk(CORE):
+        subfolders[:] = sorted(d for d in subfolders if d != '__pycache__')
+        found += [Path(folder) / f for f in files if f.endswith('.py')]
+    return sorted(found)
+
+
 def _source_hash():
     digest = hashlib.sha1()
-    for path in sorted(CORE.rglob('*.py')):
+    for path in _sources():
         digest.update(path.relative_to(CORE).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
