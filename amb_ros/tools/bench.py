@@ -272,17 +272,14 @@ def _network_run(name, timing, duration, overrides, env):
     """
     Run the network; return (samples per wall second, loop timing) from its bag.
 
-    The plant stops itself after ``duration`` of samples in either timing (realtime counts
-    from its first sample, after the nodes have loaded and matched); (None, None) when the bag
-    holds fewer than two sensor samples.
+    The plant stops itself after ``duration`` of samples in either timing (``run_steps``;
+    realtime counts from its first sample, after the nodes have loaded and matched); (None,
+    None) when the bag holds fewer than two sensor samples.
     """
     from ..core.bag.reader import read_bag
     from ..core.metrics import loop_timing
     from .launcher import start_network, stop, STOP_ORDER
     scenario = Scenario.load(name).override(overrides)
-    steps = int(round(duration * scenario.rate_hz()))
-    if timing == 'realtime':
-        scenario = scenario.override([f'plant.run_steps:={steps}'])
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
         procs, _, params, _ = start_network(scenario, timing, duration, bag,

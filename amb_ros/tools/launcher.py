@@ -25,6 +25,7 @@ from pathlib import Path
 
 import yaml
 
+from ..core.bag.reader import read_bag
 from ..core.params import ParameterError
 from ..core.scenario import Scenario
 
@@ -190,8 +191,8 @@ def params_file(scenario, timing, duration, bag, storage):
     plant = data.setdefault('plant', {'ros__parameters': {}})['ros__parameters']
     plant['expected_subscribers'] = 3
     plant['wait_for_disturbance'] = True
+    plant['run_steps'] = int(round(duration * rate))  # realtime too: from the first sample
     if timing == 'lockstep':
-        plant['run_steps'] = int(round(duration * rate))
         for node in ('flux_estimator', 'controller', 'disturbance', 'recorder'):
             data.setdefault(node, {'ros__parameters': {}})['ros__parameters'][
                 'use_sim_time'] = True
@@ -296,8 +297,10 @@ def run_network(args):
                 time.sleep(0.05)
                 if any(p.poll() not in (None, 0) for n, p in processes.items() if n != 'plant'):
                     break
-        else:
-            time.sleep(duration + 1.0)
+        else:  # the plant stops after run_steps, counted from its first sample
+            deadline = time.monotonic() + 90.0 + 2.0 * duration
+            while plant.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.05)
     except KeyboardInterrupt:  # Ctrl-C: only this process got it (the nodes have own groups)
         interrupted = True
         print('amb run: interrupted; stopping the nodes (plant first, recorder last)',
@@ -312,6 +315,10 @@ def run_network(args):
     failed = {n: c for n, c in codes.items() if c not in (0, -2, 130)}
     if failed or not (bag / 'metadata.yaml').exists():
         raise ValueError(f'node(s) failed: {failed}; see the logs in {log_dir}')
+    sensors = read_bag(bag).joint('sensors')
+    if sensors is None or len(sensors) == 0:
+        raise ValueError(f'the bag {bag} holds no sensors samples: the loop never ran; see '
+                         f'the logs in {log_dir}')
     annotate_bag(bag, scenario, timing, args.param)
     code = report(bag, scenario.name, args)
     return 130 if interrupted else code
