@@ -191,7 +191,8 @@ def params_file(scenario, timing, duration, bag, storage):
     plant = data.setdefault('plant', {'ros__parameters': {}})['ros__parameters']
     plant['expected_subscribers'] = 3
     plant['wait_for_disturbance'] = True
-    plant['run_steps'] = int(round(duration * rate))  # realtime too: from the first sample
+    if timing == 'lockstep' or duration > 0.0:  # realtime too: counted from the first sample
+        plant['run_steps'] = int(round(duration * rate))
     if timing == 'lockstep':
         for node in ('flux_estimator', 'controller', 'disturbance', 'recorder'):
             data.setdefault(node, {'ros__parameters': {}})['ros__parameters'][
