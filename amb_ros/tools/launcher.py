@@ -317,7 +317,7 @@ def run_network(args):
     if failed or not (bag / 'metadata.yaml').exists():
         raise ValueError(f'node(s) failed: {failed}; see the logs in {log_dir}')
     sensors = read_bag(bag).joint('sensors')
-    if sensors is None or len(sensors) == 0:
+    if not interrupted and (sensors is None or len(sensors) == 0):
         raise ValueError(f'the bag {bag} holds no sensors samples: the loop never ran; see '
                          f'the logs in {log_dir}')
     annotate_bag(bag, scenario, timing, args.param)
