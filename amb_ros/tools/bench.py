@@ -195,39 +195,31 @@ def bench_analyze(seconds):
           f'-> {t_ref / t_ours:.1f}x faster')
 
 
-def _echo_chain(hops, count, env):
-    relays = [subprocess.Popen([sys.executable, '-m', 'amb_ros.tools.echo_chain', 'relay',
-                                str(i)], env=env) for i in range(hops)]
+def _chain(peers, head, env):
+    """Run bare chain processes ``peers`` and ``head`` (echo_chain roles); head's steps/s."""
+    tool = [sys.executable, '-m', 'amb_ros.tools.echo_chain']
+    started = [subprocess.Popen(tool + role, env=env) for role in peers]
     try:
-        out = subprocess.run([sys.executable, '-m', 'amb_ros.tools.echo_chain', 'head',
-                              str(count), str(hops)], env=env, capture_output=True, text=True,
-                             timeout=180)
+        out = subprocess.run(tool + head, env=env, capture_output=True, text=True, timeout=180)
         return float(out.stdout.strip().splitlines()[-1])
     finally:
-        for relay in relays:
-            relay.send_signal(signal.SIGINT)
+        for process in started:
+            process.send_signal(signal.SIGINT)
             try:
-                relay.wait(5)
+                process.wait(5)
             except subprocess.TimeoutExpired:
-                relay.kill()
+                process.kill()
+
+
+def _echo_chain(hops, count, env):
+    """Steps/s of the bare echo chain through ``hops`` relays."""
+    return _chain([['relay', str(i)] for i in range(hops)], ['head', str(count), str(hops)],
+                  env)
 
 
 def _loop_chain(count, env):
     """Steps/s of the bare three-process chain over the loop's critical path."""
-    peers = [subprocess.Popen([sys.executable, '-m', 'amb_ros.tools.echo_chain', role],
-                              env=env) for role in ('loop_estimator', 'loop_controller')]
-    try:
-        out = subprocess.run([sys.executable, '-m', 'amb_ros.tools.echo_chain', 'loop_plant',
-                              str(count)], env=env, capture_output=True, text=True,
-                             timeout=180)
-        return float(out.stdout.strip().splitlines()[-1])
-    finally:
-        for peer in peers:
-            peer.send_signal(signal.SIGINT)
-            try:
-                peer.wait(5)
-            except subprocess.TimeoutExpired:
-                peer.kill()
+    return _chain([['loop_estimator'], ['loop_controller']], ['loop_plant', str(count)], env)
 
 
 def cpu_s(pid):
