@@ -9,11 +9,10 @@ serialization format; then the custom data, the ``amb_ros.*`` entries decoded fr
 import json
 import sys
 import time
-from pathlib import Path
 
 import yaml
 
-from ..core.bag.reader import BagError, _metadata
+from ..core.bag.reader import BagError, _metadata, bag_folder
 
 
 def _size(n):
@@ -55,11 +54,7 @@ def bag_info(path):
         When the path is not a readable bag.
 
     """
-    path = Path(path)
-    if not path.exists():
-        raise BagError(f'{path}: no such file or folder')
-    if not path.is_dir():
-        raise BagError(f'{path}: not a bag folder')
+    path = bag_folder(path)
     storage, custom = _metadata(path)
     info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     for key, value in (info.get('custom_data') or {}).items():

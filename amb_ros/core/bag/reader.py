@@ -48,6 +48,16 @@ def _metadata(path):
     return storage, custom
 
 
+def bag_folder(path):
+    """Return ``path`` as a Path; raise ``BagError`` unless it is an existing folder."""
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f'{path}: no such file or folder')
+    if not path.is_dir():
+        raise BagError(f'{path}: not a bag folder')
+    return path
+
+
 def read_bag(path, topics=None):
     """
     Read a bag.
@@ -72,11 +82,7 @@ def read_bag(path, topics=None):
         not in the bag.
 
     """
-    path = Path(path)
-    if not path.exists():
-        raise BagError(f'{path}: no such file or folder')
-    if not path.is_dir():
-        raise BagError(f'{path}: not a bag folder')
+    path = bag_folder(path)
     storage, custom = _metadata(path)
     data = Recording(path=path, custom=custom, storage=storage)
     wanted = None if topics is None else {T.bag_topic(t) for t in topics}
