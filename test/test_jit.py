@@ -16,10 +16,21 @@ def test_only_caches_unused_for_a_while_are_removed(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ['numba-current', 'numba-recent']
 
 
-def test_the_source_hash_walks_no_cache_folder(tmp_path, monkeypatch):
+def test_the_source_hash_covers_the_kernels_and_what_they_import(tmp_path, monkeypatch):
     (tmp_path / 'plants').mkdir()
-    (tmp_path / 'plants' / 'beam.py').write_text('x = 1\n')
+    (tmp_path / 'jit.py').write_text('import numba\n')
+    (tmp_path / 'plants' / '__init__.py').write_text('')
+    (tmp_path / 'plants' / 'kernels.py').write_text('from ..jit import njit\nfrom .. import rig\n')
+    (tmp_path / 'rig.py').write_text('from .plants.shapes import CONSTANT\n')
+    (tmp_path / 'plants' / 'shapes.py').write_text('CONSTANT = 1\n')
+    (tmp_path / 'tools.py').write_text('from .plants import kernels\n')  # uses, not used
     (tmp_path / '__pycache__' / 'numba-old').mkdir(parents=True)
-    (tmp_path / '__pycache__' / 'numba-old' / 'stale.py').write_text('y = 2\n')
+    (tmp_path / '__pycache__' / 'numba-old' / 'stale.py').write_text('from ..jit import njit\n')
     monkeypatch.setattr(jit, 'CORE', tmp_path)
-    assert jit._sources() == [tmp_path / 'plants' / 'beam.py']
+    assert jit._sources() == sorted([tmp_path / 'jit.py', tmp_path / 'plants' / 'kernels.py',
+                                     tmp_path / 'rig.py', tmp_path / 'plants' / 'shapes.py'])
+    before = jit._source_hash()
+    (tmp_path / 'tools.py').write_text('x = 2\n')
+    assert jit._source_hash() == before
+    (tmp_path / 'plants' / 'shapes.py').write_text('CONSTANT = 2\n')
+    assert jit._source_hash() != before

@@ -8,11 +8,13 @@ interpreted (the tests compare both).
 
 numba checks a cached kernel against its own source file only, not against the kernels it
 calls in other files, so an edited plant map would leave a stale compiled loop behind. The
-cache therefore lives in a folder named after a hash of every core source file: under
+cache therefore lives in a folder named after a hash of the core files the kernels depend on
+(``_sources``): under
 ``NUMBA_CACHE_DIR`` when that is set (e.g. for a read-only install space), else next to the
 package (``amb_ros/core/__pycache__``), else in ``~/.cache/amb_ros``.
 """
 
+import ast
 import hashlib
 import os
 import shutil
@@ -24,13 +26,54 @@ import numba
 CORE = Path(__file__).resolve().parent
 
 
+def _imports(path):
+    """Core modules that ``path`` imports (relative imports resolved to files)."""
+    tree = ast.parse(path.read_text(), str(path))
+    package = path.parent
+    found = set()
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.ImportFrom) or not node.level:
+            continue
+        base = package
+        for _ in range(node.level - 1):
+            base = base.parent
+        parts = node.module.split('.') if node.module else []
+        names = [parts] if parts else [[alias.name] for alias in node.names]
+        for name in names:
+            target = base.joinpath(*name)
+            for candidate in (target.with_suffix('.py'), target / '__init__.py'):
+                if candidate.is_file() and CORE in candidate.parents:
+                    found.add(candidate)
+        if parts:  # ``from .pkg import module``
+            for alias in node.names:
+                candidate = base.joinpath(*parts, alias.name + '.py')
+                if candidate.is_file():
+                    found.add(candidate)
+    return found
+
+
 def _sources():
-    """Every core source file, sorted; the caches under ``__pycache__`` are not walked."""
-    found = []
+    """
+    The core files the compiled kernels depend on, sorted.
+
+    Every module that uses this one (``jit``) defines kernels; numba also freezes the globals
+    they read, so the modules those import, transitively, count too. The rest of the core (the
+    bag tools, the sensitivity analysis, the wire codecs) can change without a recompile.
+    """
+    every = []
     for folder, subfolders, files in os.walk(CORE):
         subfolders[:] = sorted(d for d in subfolders if d != '__pycache__')
-        found += [Path(folder) / f for f in files if f.endswith('.py')]
-    return sorted(found)
+        every += [Path(folder) / f for f in files if f.endswith('.py')]
+    here = CORE / 'jit.py'
+    graph = {path: _imports(path) for path in every}
+    todo = [path for path, deps in graph.items() if here in deps] + [here]
+    needed = set()
+    while todo:
+        path = todo.pop()
+        if path not in needed:
+            needed.add(path)
+            todo += graph.get(path, ())
+    return sorted(needed)
 
 
 def _source_hash():

@@ -13,34 +13,34 @@ followed; the fluxes waiting for their sensors are a bounded store.
 """
 
 import numpy as np
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from .common import (INPUT_QOS, LATCHED_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter,
-                     accept_sensors, declare_params, declare_rig, declare_structural, joint_state,
-                     read_joint, run_node, stage_changes, stamp_ns)
+from .base import AmbNode
+from .lifecycle import run_node
+from .messages import INPUT_QOS, LATCHED_QOS, LOOP_QOS, sensor_wire
+from .parameters import declare_params, declare_rig, declare_structural, stage_changes
+from ..core.bag import topics as T
 from ..core.controller_core import ControllerCore, ControllerParams
 from ..core.laws import LAWS, laws_for
 from ..core.signals import FluxEstimate, Measurement
 from ..core.simulation import state_names
+from ..core.wire import JointWire
 from .sync import (ACCEPTED, AHEAD, REPEAT, RESTART, StampStore, clock_is_timebase,
                    window_gate)
 
 
-class ControllerNode(Node):
+class ControllerNode(AmbNode):
     """The controller node."""
 
     def __init__(self):
-        super().__init__('controller')
+        super().__init__('controller', ('samples', 'fallbacks', 'switches'))
         model, rate, self.timing = declare_structural(self)
         self.plant = declare_rig(self, model)
         params = ControllerParams.from_dict(declare_params(self, ControllerParams))
         gains = {name: declare_params(self, LAWS[name].Gains, name + '.')
                  for name in laws_for(model)}
         self.core = ControllerCore(self.plant, params, gains, 1.0 / rate)
-        self.counts = {'rejected': 0, 'samples': 0, 'fallbacks': 0, 'switches': 0}
-        self.rate = RateMeter()
         self.gate = window_gate(self.timing, int(round(1e9 / rate)))
         self.trust_clock = clock_is_timebase(self.timing,
                                              self.get_parameter('use_sim_time').value)
@@ -50,6 +50,14 @@ class ControllerNode(Node):
         self.t0 = None
         self.last_voltage = None
         self.state_names = state_names(model)
+        plant, frame = self.plant, self.plant.NAME
+        self.wires = {T.SENSORS: sensor_wire(plant),
+                      T.FLUX: JointWire(T.FLUX, plant.COILS, frame),
+                      T.VOLTAGE: JointWire(T.VOLTAGE, plant.COILS, frame),
+                      T.REFERENCE: JointWire(T.REFERENCE, plant.DOFS, frame),
+                      T.CONTROLLER_STATE: JointWire(T.CONTROLLER_STATE, self.state_names,
+                                                    frame)}
+        self.state = np.full(len(self.state_names), np.nan)
         column = {n: k for k, n in enumerate(self.state_names)}
         # controller/state columns of each law's info entries, looked up once
         self.state_columns = {law: [(e, column[f'{law}.{e}']) for e in LAWS[law].STATE]
@@ -59,10 +67,10 @@ class ControllerNode(Node):
         self.pub_law = self.create_publisher(String, 'controller/active_law', LATCHED_QOS)
         self.pub_state = self.create_publisher(JointState, 'controller/state', LOOP_QOS)
         self.pub_shadow = {}
-        self.create_subscription(JointState, 'sensors', self.on_sensors, INPUT_QOS)
-        self.create_subscription(JointState, 'flux', self.on_flux, INPUT_QOS)
+        self.subscribe_bytes(JointState, 'sensors', self.on_sensors, INPUT_QOS)
+        self.subscribe_bytes(JointState, 'flux', self.on_flux, INPUT_QOS)
         stage_changes(self, self.core.prepare, self.core.commit)
-        Diagnostics(self, self.status)
+        self.start_diagnostics()
         self.announce()
 
     # -- inputs ----------------------------------------------------------------------------
@@ -76,11 +84,11 @@ class ControllerNode(Node):
         """Return the node's clock [ns] when it is the stamps' timebase, else None."""
         return self.get_clock().now().nanoseconds if self.trust_clock else None
 
-    def on_sensors(self, msg):
-        meas = accept_sensors(self, msg)
-        if meas is None:
+    def on_sensors(self, data):
+        taken = self.take(self.wires[T.SENSORS], data, 'sensors')
+        if taken is None:
             return
-        stamp = meas.stamp_ns
+        stamp, (gaps, rates, currents) = taken
         verdict = self.gate.check(stamp, self.now())
         if verdict == REPEAT and stamp == self.last_stamp:
             if self.last_voltage is not None:
@@ -94,7 +102,7 @@ class ControllerNode(Node):
             return
         if self.t0 is None:  # the law's time runs from the first sample (realtime stamps
             self.t0 = stamp  # are wall-clock; lockstep starts at 0 either way)
-        self.sensors.put(stamp, meas)
+        self.sensors.put(stamp, Measurement(stamp, gaps, rates, currents))
         self.try_compute(stamp)
 
     def restart(self, stamp):
@@ -109,14 +117,11 @@ class ControllerNode(Node):
         self.t0 = None
         self.core.reset_active = True
 
-    def on_flux(self, msg):
-        try:
-            flux, force = read_joint(msg, self.plant.COILS, ('position', 'effort'))
-        except BadMessage as err:
-            self.counts['rejected'] += 1
-            self.get_logger().warn(f'flux rejected: {err}', throttle_duration_sec=1.0)
+    def on_flux(self, data):
+        taken = self.take(self.wires[T.FLUX], data, 'flux')
+        if taken is None:
             return
-        stamp = stamp_ns(msg)
+        stamp, (flux, force) = taken
         if stamp <= self.last_stamp:
             return
         present = self.gate.present(self.now())
@@ -146,29 +151,32 @@ class ControllerNode(Node):
         stamp = meas.stamp_ns
         local = Measurement(stamp - self.t0, meas.gaps, meas.gap_rates, meas.currents)
         out, info, shadow = core.compute(local, flux)
-        name = self.plant.NAME
-        self.last_voltage = joint_state(stamp, self.plant.COILS, (), (), out, name)
-        self.pub_voltage.publish(self.last_voltage)
+        w = self.wires
+        self.last_voltage = w[T.VOLTAGE].encode(stamp, out)
+        self.pub_voltage.publish(self.last_voltage)  # the critical path: first
         ref = core.ref
-        self.pub_reference.publish(joint_state(stamp, self.plant.DOFS, ref.position,
-                                               ref.velocity, ref.acceleration, name))
-        state = np.full(len(self.state_names), np.nan)
+        self.pub_reference.publish(w[T.REFERENCE].encode(stamp, ref.position, ref.velocity,
+                                                         ref.acceleration))
+        state = self.state
+        state.fill(np.nan)
         for entry, k in self.state_columns[core.law.NAME]:
             state[k] = info[entry]
         state[-1] = float(info['fallback'])
-        self.pub_state.publish(joint_state(stamp, self.state_names, state, (), (), name))
+        self.pub_state.publish(w[T.CONTROLLER_STATE].encode(stamp, state))
         for law, values in shadow.items():
             pub = self.pub_shadow.get(law)
             if pub is None:
                 pub = self.pub_shadow[law] = self.create_publisher(
-                    JointState, f'controller/shadow/{law}', LOOP_QOS)
-            pub.publish(joint_state(stamp, self.plant.COILS, (), (), values, name))
+                    JointState, f'{T.SHADOW_PREFIX}{law}', LOOP_QOS)
+            pub.publish(w[T.VOLTAGE].encode(stamp, values))
         if info['fallback']:
             self.counts['fallbacks'] += 1
             self.get_logger().error(f'law {before} gave a bad output: fell back to '
                                     f'{core.law.NAME}')
         if switching or core.law.NAME != before:
             self.counts['switches'] += int(switching)
+            if core.law.NAME != before:
+                self.get_logger().info(f'law switched: {before} -> {core.law.NAME}')
             self.announce()
         self.counts['samples'] += 1
         self.rate.tick()

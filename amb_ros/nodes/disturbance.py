@@ -12,30 +12,33 @@ followed; the samples kept to answer a repeated tick are a bounded store.
 """
 
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from .common import (INPUT_QOS, LOOP_QOS, Diagnostics, declare_params, declare_structural,
-                     joint_state, run_node, set_stamp, stage_changes)
+from .base import AmbNode
+from .lifecycle import run_node
+from .messages import INPUT_QOS, LOOP_QOS
+from .parameters import declare_params, declare_structural, stage_changes
+from ..core.bag import topics as T
 from ..core.disturbances import DisturbanceGenerator, DisturbanceParams
 from ..core.params import lookup
 from ..core.plants import PLANTS
+from ..core.wire import ClockWire, JointWire, WrenchWire
 from .sync import ACCEPTED, REPEAT, RESTART, StampStore, window_gate
 
 
-class DisturbanceNode(Node):
+class DisturbanceNode(AmbNode):
     """The disturbance injection node."""
 
     def __init__(self):
-        super().__init__('disturbance')
+        super().__init__('disturbance', ('published',))
         model, rate, self.timing = declare_structural(self)
         self.dofs = lookup(PLANTS, model, 'plant model').DOFS
         params = DisturbanceParams.from_dict(declare_params(self, DisturbanceParams))
         self.period_ns = int(round(1e9 / rate))
         self.generator = DisturbanceGenerator(params, self.period_ns * 1e-9, len(self.dofs))
-        self.frame = model
-        self.published = 0
+        self.wrench_wire = WrenchWire(model)
+        self.injection_wire = JointWire(T.SENSOR_INJECTION, self.dofs, model)
         self.sent = StampStore(8)  # stamp -> (wrench, injection) of the samples sent ahead
         self.sent_last = None      # the latest stamp published [ns]
         self.gate = window_gate('lockstep', self.period_ns)  # /clock: no other clock
@@ -43,20 +46,23 @@ class DisturbanceNode(Node):
         self.pub_wrench = self.create_publisher(WrenchStamped, 'disturbance', LOOP_QOS)
         self.pub_injection = self.create_publisher(JointState, 'sensor_injection', LOOP_QOS)
         stage_changes(self, self.generator.prepare, self.generator.commit)
-        Diagnostics(self, self.status)
+        self.start_diagnostics()
         if self.timing == 'lockstep':
-            self.create_subscription(Clock, '/clock', self.on_clock, INPUT_QOS)
+            self.subscribe_bytes(Clock, '/clock', self.on_clock, INPUT_QOS)
         else:
             self.create_timer(self.period_ns * 1e-9, self.on_timer)
 
-    def on_clock(self, msg):
+    def on_clock(self, data):
         """
         Answer /clock of sample k, and publish sample k+1 ahead (one hop less per sample).
 
         Samples go out in order, each once (the noise must not advance twice); a repeated tick
         is answered from the cache. A parameter change therefore acts one sample later.
         """
-        stamp = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        taken = self.take(ClockWire, data, '/clock')
+        if taken is None:
+            return
+        stamp = taken
         verdict = self.gate.check(stamp)
         if verdict == RESTART:
             self.get_logger().warn(f'/clock went back to {stamp} ns: plant restart followed',
@@ -86,25 +92,19 @@ class DisturbanceNode(Node):
         """Publish the wrench and injection at time ``t`` [s] (the stamp time if None)."""
         t = stamp * 1e-9 if t is None else t
         wrench, injected = self.generator.table([t])
-        force, torque = wrench[0, :3], wrench[0, 3:]
-        msg = WrenchStamped()
-        set_stamp(msg, stamp)
-        msg.header.frame_id = self.frame
-        w = msg.wrench
-        w.force.x, w.force.y, w.force.z = (float(v) for v in force)
-        w.torque.x, w.torque.y, w.torque.z = (float(v) for v in torque)
-        injection = joint_state(stamp, self.dofs, injected[0], frame_id=self.frame)
+        msg = self.wrench_wire.encode(stamp, wrench[0])
+        injection = self.injection_wire.encode(stamp, injected[0])
         if self.timing == 'lockstep':  # kept to answer a resend of the tick
             self.sent.put(stamp, (msg, injection))
             self.sent_last = stamp
         self.pub_injection.publish(injection)
         self.pub_wrench.publish(msg)
-        self.published += 1
+        self.counts['published'] += 1
 
     def status(self):
         p = self.generator.params
         return 0, 'ok', {'kind': p.kind, 'channel': p.channel, 'amplitude': p.amplitude,
-                         'published': self.published, **self.gate.counts,
+                         **self.counts, **self.gate.counts,
                          'dropped': self.sent.dropped}
 
 

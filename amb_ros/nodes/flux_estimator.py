@@ -9,22 +9,25 @@ command a controller can send (``sync.COMMAND_MAX``) are refused and counted, an
 voltages kept by stamp are a bounded store.
 """
 
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from .common import (INPUT_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter, accept_sensors,
-                     declare_params, declare_rig, declare_structural, joint_state, read_joint,
-                     run_node, stage_changes, stamp_ns)
+from .base import AmbNode
+from .lifecycle import run_node
+from .messages import INPUT_QOS, LOOP_QOS, sensor_wire
+from .parameters import declare_params, declare_rig, declare_structural, stage_changes
+from ..core.bag import topics as T
 from ..core.estimators import EstimatorParams, FluxEstimator
+from ..core.signals import Measurement
+from ..core.wire import JointWire
 from .sync import (ACCEPTED, COMMAND_MAX, REPEAT, RESTART, StampStore, clock_is_timebase,
                    window_gate)
 
 
-class FluxEstimatorNode(Node):
+class FluxEstimatorNode(AmbNode):
     """The flux estimator node."""
 
     def __init__(self):
-        super().__init__('flux_estimator')
+        super().__init__('flux_estimator', ('estimates',))
         model, rate, self.timing = declare_structural(self)
         params = EstimatorParams.from_dict(declare_params(self, EstimatorParams))
         self.plant = declare_rig(self, model)
@@ -37,28 +40,27 @@ class FluxEstimatorNode(Node):
         self.held = None          # lockstep: sensors waiting for the voltage of k-1
         self.last = None          # (stamp, flux message) of the last estimate
         self.first = None
-        self.counts = {'rejected': 0, 'estimates': 0}
         self.residual = 0.0
-        self.rate = RateMeter()
+        plant = self.plant
+        self.wires = {T.SENSORS: sensor_wire(plant),
+                      T.VOLTAGE: JointWire(T.VOLTAGE, plant.COILS, plant.NAME,
+                                           {'effort': (-COMMAND_MAX, COMMAND_MAX)}),
+                      T.FLUX: JointWire(T.FLUX, plant.COILS, plant.NAME)}
         self.pub = self.create_publisher(JointState, 'flux', LOOP_QOS)
-        self.create_subscription(JointState, 'sensors', self.on_sensors, INPUT_QOS)
-        self.create_subscription(JointState, 'voltage', self.on_voltage, INPUT_QOS)
+        self.subscribe_bytes(JointState, 'sensors', self.on_sensors, INPUT_QOS)
+        self.subscribe_bytes(JointState, 'voltage', self.on_voltage, INPUT_QOS)
         stage_changes(self, self.estimator.prepare, self.estimator.commit)
-        Diagnostics(self, self.status)
+        self.start_diagnostics()
 
     def now(self):
         """Return the node's clock [ns] when it is the stamps' timebase, else None."""
         return self.get_clock().now().nanoseconds if self.trust_clock else None
 
-    def on_voltage(self, msg):
-        try:
-            (v,) = read_joint(msg, self.plant.COILS, ('effort',),
-                              {'effort': (-COMMAND_MAX, COMMAND_MAX)})
-        except BadMessage as err:
-            self.counts['rejected'] += 1
-            self.get_logger().warn(f'voltage rejected: {err}', throttle_duration_sec=1.0)
+    def on_voltage(self, data):
+        taken = self.take(self.wires[T.VOLTAGE], data, 'voltage')
+        if taken is None:
             return
-        stamp = stamp_ns(msg)
+        stamp, (v,) = taken
         present = self.gate.present(self.now())
         if present is not None and stamp > present + self.gate.window_ns:
             self.gate.counts['stamp_ahead'] += 1
@@ -70,10 +72,12 @@ class FluxEstimatorNode(Node):
             meas, self.held = self.held, None
             self.estimate(meas)
 
-    def on_sensors(self, msg):
-        meas = accept_sensors(self, msg)
-        if meas is None:
+    def on_sensors(self, data):
+        taken = self.take(self.wires[T.SENSORS], data, 'sensors')
+        if taken is None:
             return
+        stamp, (gaps, rates, currents) = taken
+        meas = Measurement(stamp, gaps, rates, currents)
         verdict = self.gate.check(meas.stamp_ns, self.now())
         if verdict == REPEAT:
             if self.last is not None and meas.stamp_ns == self.last[0]:
@@ -109,8 +113,7 @@ class FluxEstimatorNode(Node):
         est = self.estimator.update(meas, v_prev)
         alg = self.plant.flux_from_current(meas.gaps, meas.currents)
         self.residual = float(abs(est.flux - alg).max())
-        msg = joint_state(meas.stamp_ns, self.plant.COILS, est.flux, (), est.force,
-                          self.plant.NAME)
+        msg = self.wires[T.FLUX].encode(meas.stamp_ns, est.flux, est.force)
         self.last = (meas.stamp_ns, msg)
         self.pub.publish(msg)
         self.counts['estimates'] += 1

@@ -29,28 +29,32 @@ import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from .common import (INPUT_QOS, LOOP_QOS, BadMessage, Diagnostics, RateMeter, declare_params,
-                     declare_rig, declare_structural, joint_state, read_joint, run_node,
-                     stage_changes, stamp_ns)
+from .base import AmbNode
+from .lifecycle import run_node
+from .messages import INPUT_QOS, LOOP_QOS
+from .parameters import declare_params, declare_rig, declare_structural, stage_changes
+from ..core.bag import topics as T
 from ..core.plant_runner import PlantRunner
 from ..core.plants import PlantParams
-from .sync import (ACCEPTED, AHEAD_SAMPLES, REPEAT, StampStore, check_wrench, injection_bound,
-                   window_gate, wrench_bound)
+from ..core.wire import ClockWire, JointWire, WrenchWire
+from .sync import (ACCEPTED, AHEAD_SAMPLES, REPEAT, StampStore, injection_bound, window_gate,
+                   wrench_bound)
 
 START_WAIT_S = 10.0   # realtime: longest wait for the peers before the first sample [s]
 START_SETTLE_S = 1.0  # every peer matched this long before the first sample [s]
 
 
-class PlantNode(Node):
+class PlantNode(AmbNode):
     """The rig simulator node."""
 
     def __init__(self):
-        super().__init__('plant')
-        model, rate, self.timing = declare_structural(self)
+        super().__init__('plant', ('stale', 'deadline_misses', 'touchdowns', 'saturated',
+                                   'watchdog_trips', 'stamp_ahead', 'stamp_backwards',
+                                   'rescued_steps'))
+        model, rate, self.timing = declare_structural(self, clock_source=True)
         options = PlantParams.from_dict(declare_params(self, PlantParams))
         self.plant = declare_rig(self, model, options)
         self.runner = PlantRunner(self.plant, rate)
@@ -67,13 +71,19 @@ class PlantNode(Node):
             description='lockstep: longest wait for an answer before stopping [s]')).value
         self.voltage_bound = self.declare_parameter('voltage_bound', 1e4, ParameterDescriptor(
             description='largest physical |voltage| (or |force|) accepted [V or N]')).value
-        self.finished = False
-        self.exit_code = 0
-        self.counts = {'rejected': 0, 'stale': 0, 'deadline_misses': 0, 'touchdowns': 0,
-                       'saturated': 0, 'watchdog_trips': 0, 'stamp_ahead': 0,
-                       'stamp_backwards': 0, 'rescued_steps': 0}
         self.rescued_seen = 0     # rescued_steps at the last diagnostics
-        self.bounds = {'wrench': wrench_bound(rate), 'injection': injection_bound()}
+        plant, frame = self.plant, self.plant.NAME
+        bound = injection_bound()
+        self.wires = {
+            T.SENSORS: JointWire(T.SENSORS, plant.COILS, frame),
+            T.TRUTH_ROTOR: JointWire(T.TRUTH_ROTOR, plant.DOFS, frame),
+            T.TRUTH_COILS: JointWire(T.TRUTH_COILS, plant.COILS, frame),
+            T.VOLTAGE: JointWire(T.VOLTAGE, plant.COILS, frame, {
+                'effort': (-self.voltage_bound, self.voltage_bound)}),
+            T.SENSOR_INJECTION: JointWire(T.SENSOR_INJECTION, plant.DOFS, frame,
+                                          {'position': (-bound, bound)}),
+            T.DISTURBANCE: WrenchWire(frame, wrench_bound(rate)),
+        }
         period_ns = self.runner.period_ns
         self.gates = {'disturbance': window_gate('realtime', period_ns),
                       'sensor_injection': window_gate('realtime', period_ns)}
@@ -85,7 +95,6 @@ class PlantNode(Node):
         self.wrench = None
         self.wrenches, self.injections = StampStore(), StampStore()  # lockstep: by stamp
         self.injection = np.zeros(self.plant.ndof)
-        self.rate = RateMeter()
         self.cached = None
         self.start_ns = 0
         self.state = 'starting'
@@ -97,11 +106,11 @@ class PlantNode(Node):
         self.pub_sensors = self.create_publisher(JointState, 'sensors', LOOP_QOS)
         self.pub_rotor = self.create_publisher(JointState, 'truth/rotor', LOOP_QOS)
         self.pub_coils = self.create_publisher(JointState, 'truth/coils', LOOP_QOS)
-        self.create_subscription(JointState, 'voltage', self.on_voltage, INPUT_QOS)
-        self.create_subscription(WrenchStamped, 'disturbance', self.on_disturbance, INPUT_QOS)
-        self.create_subscription(JointState, 'sensor_injection', self.on_injection, INPUT_QOS)
+        self.subscribe_bytes(JointState, 'voltage', self.on_voltage, INPUT_QOS)
+        self.subscribe_bytes(WrenchStamped, 'disturbance', self.on_disturbance, INPUT_QOS)
+        self.subscribe_bytes(JointState, 'sensor_injection', self.on_injection, INPUT_QOS)
         stage_changes(self, self.prepare, self.commit)
-        self.diagnostics = Diagnostics(self, self.status)
+        self.start_diagnostics()
         if self.timing == 'realtime':
             self.start_timer = self.create_timer(0.01, self.realtime_watch)
         else:
@@ -109,15 +118,11 @@ class PlantNode(Node):
             self.create_timer(0.01, self.lockstep_watch)
 
     # -- inputs ----------------------------------------------------------------------------
-    def on_voltage(self, msg):
-        try:
-            (v,) = read_joint(msg, self.plant.COILS, ('effort',),
-                              {'effort': (-self.voltage_bound, self.voltage_bound)})
-        except BadMessage as err:
-            self.counts['rejected'] += 1
-            self.get_logger().warn(f'voltage rejected: {err}', throttle_duration_sec=1.0)
+    def on_voltage(self, data):
+        taken = self.take(self.wires[T.VOLTAGE], data, 'voltage')
+        if taken is None:
             return
-        stamp = stamp_ns(msg)
+        stamp, (v,) = taken
         if not self.stamp_ok('voltage', stamp, self.voltage_stamp, self.sample_stamp()):
             return
         self.voltage, self.voltage_stamp = v, stamp
@@ -129,15 +134,11 @@ class PlantNode(Node):
                 self.start_ns:
             self.lockstep_advance()
 
-    def on_disturbance(self, msg):
-        w = msg.wrench
-        values = np.array([w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z])
-        reason = check_wrench(values, self.bounds['wrench'])
-        if reason is not None:
-            self.counts['rejected'] += 1
-            self.get_logger().warn(f'disturbance rejected: {reason}', throttle_duration_sec=1.0)
+    def on_disturbance(self, data):
+        taken = self.take(self.wires[T.DISTURBANCE], data, 'disturbance')
+        if taken is None:
             return
-        stamp = stamp_ns(msg)
+        stamp, values = taken
         if not self.input_stamp_ok('disturbance', stamp):
             return
         if self.timing == 'realtime':
@@ -152,17 +153,11 @@ class PlantNode(Node):
         if self.state == 'wait_disturbance' and ns in self.wrenches and ns in self.injections:
             self.lockstep_measure()
 
-    def on_injection(self, msg):
-        bound = self.bounds['injection']
-        try:
-            (values,) = read_joint(msg, self.plant.DOFS, ('position',),
-                                   {'position': (-bound, bound)})
-        except BadMessage as err:
-            self.counts['rejected'] += 1
-            self.get_logger().warn(f'sensor_injection rejected: {err}',
-                                   throttle_duration_sec=1.0)
+    def on_injection(self, data):
+        taken = self.take(self.wires[T.SENSOR_INJECTION], data, 'sensor_injection')
+        if taken is None:
             return
-        stamp = stamp_ns(msg)
+        stamp, (values,) = taken
         if not self.input_stamp_ok('sensor_injection', stamp):
             return
         if self.timing == 'realtime':
@@ -218,6 +213,7 @@ class PlantNode(Node):
         self.run_steps = node_only.get('run_steps', self.run_steps)
         self.timeout = node_only.get('lockstep_timeout_s', self.timeout)
         self.voltage_bound = node_only.get('voltage_bound', self.voltage_bound)
+        self.wires[T.VOLTAGE].bounds['effort'] = (-self.voltage_bound, self.voltage_bound)
 
     # -- one sample ------------------------------------------------------------------------
     def sample_stamp(self):
@@ -229,18 +225,17 @@ class PlantNode(Node):
         runner = self.runner
         runner.injection = self.injection
         if self.cached is not None and self.cached[0] == runner.k:
-            meas, truth = self.cached[1]  # a resend: the same sample, no new sensor noise
+            sensors, rotor, coils = self.cached[1]  # a resend: the same sample, no new noise
         else:
             meas, truth = runner.sample()
-            self.cached = (runner.k, (meas, truth))
-        ns = self.sample_stamp()
-        frame = self.plant.NAME
-        self.pub_sensors.publish(joint_state(ns, self.plant.COILS, meas.gaps, meas.gap_rates,
-                                             meas.currents, frame))
-        self.pub_rotor.publish(joint_state(ns, self.plant.DOFS, truth['q'], truth['qd'],
-                                           truth['Q'], frame))
-        self.pub_coils.publish(joint_state(ns, self.plant.COILS, truth['flux'], (),
-                                           truth['force'], frame))
+            ns, w = self.sample_stamp(), self.wires
+            sensors = w[T.SENSORS].encode(ns, meas.gaps, meas.gap_rates, meas.currents)
+            rotor = w[T.TRUTH_ROTOR].encode(ns, truth['q'], truth['qd'], truth['Q'])
+            coils = w[T.TRUTH_COILS].encode(ns, truth['flux'], truth['force'])
+            self.cached = (runner.k, (sensors, rotor, coils))
+        self.pub_sensors.publish(sensors)
+        self.pub_rotor.publish(rotor)
+        self.pub_coils.publish(coils)
 
     def advance(self, command):
         """Integrate to the next sample."""
@@ -373,10 +368,7 @@ class PlantNode(Node):
             self.publish_sample()
 
     def publish_clock(self):
-        msg = Clock()
-        ns = self.sample_stamp()
-        msg.clock.sec, msg.clock.nanosec = int(ns // 10**9), int(ns % 10**9)
-        self.pub_clock.publish(msg)
+        self.pub_clock.publish(ClockWire.encode(self.sample_stamp()))
 
     def lockstep_clock(self):
         """Publish /clock of sample k, then wait for its disturbance (or measure)."""

@@ -14,10 +14,12 @@ import time
 from dataclasses import dataclass
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from .common import LATCHED_QOS, LOOP_QOS, declare_params, run_node
+from .base import AmbNode
+from .lifecycle import run_node
+from .messages import LATCHED_QOS, LOOP_QOS
+from .parameters import declare_params
 from .recorder import message_class
 from ..core.bag import topics as T
 from ..core.bag.reader import BagError
@@ -49,7 +51,7 @@ def installed(msgtype):
         return None
 
 
-class PlayerNode(Node):
+class PlayerNode(AmbNode):
     """The bag player node."""
 
     def __init__(self):

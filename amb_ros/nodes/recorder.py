@@ -15,10 +15,11 @@ import time
 from dataclasses import dataclass
 
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from .common import LATCHED_QOS, LOOP_QOS, Diagnostics, run_node
+from .base import AmbNode
+from .lifecycle import run_node
+from .messages import LATCHED_QOS, LOOP_QOS
 from ..core.bag import topics as T
 from ..core.bag.writer import open_writer, typestore
 from ..core.params import Params, param
@@ -42,7 +43,7 @@ def message_class(msgtype):
     return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
-class RecorderNode(Node):
+class RecorderNode(AmbNode):
     """The bag recorder node."""
 
     def __init__(self):
@@ -91,7 +92,7 @@ class RecorderNode(Node):
         if self.every or self.pending:
             self.create_timer(0.5, self.discover)
         self.create_timer(1.0, self.flush)
-        Diagnostics(self, self.status)
+        self.start_diagnostics()
 
     def subscribe(self, topic, msgtype):
         """Open a raw subscription and its bag connection."""

@@ -20,7 +20,8 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from sensor_msgs.msg import JointState
 
-from ..nodes.common import LOOP_QOS, make_executor
+from ..nodes.lifecycle import make_executor
+from ..nodes.messages import LOOP_QOS
 
 
 def relay(index):

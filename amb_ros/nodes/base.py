@@ -1,0 +1,82 @@
+"""
+``AmbNode``: what every amb_ros node has — counts, diagnostics, a finished flag, byte inputs.
+
+The loop nodes only move bytes: a raw subscription hands the serialized message to a
+``core.wire`` codec, which checks it (names, lengths, finite, in range); a refused message is
+counted under ``rejected`` and logged (throttled, the reason shortened) and the node goes on.
+``lifecycle.run_node`` spins a node until ``finished`` and exits with ``exit_code``.
+"""
+
+from rclpy.node import Node
+
+from .diagnostics import Diagnostics, RateMeter
+from ..core.wire import BadMessage
+
+#: Longest reason logged for a refused message (its text may come from anyone on the domain).
+REASON_CHARS = 160
+
+
+def shorten(text, limit=REASON_CHARS):
+    """Cut an attacker-supplied text to ``limit`` characters for a log line."""
+    text = str(text)
+    return text if len(text) <= limit else text[:limit - 3] + '...'
+
+
+class AmbNode(Node):
+    """
+    Base of the amb_ros nodes.
+
+    Parameters
+    ----------
+    name : str
+        Node name.
+    counts : sequence of str
+        Counters reported on ``/diagnostics`` besides ``rejected``.
+
+    """
+
+    def __init__(self, name, counts=()):
+        super().__init__(name)
+        self.counts = dict.fromkeys(('rejected', *counts), 0)
+        self.finished = False   # run_node stops spinning
+        self.exit_code = 0      # ... and exits with this
+        self.rate = RateMeter()
+        self.diagnostics = None
+
+    def start_diagnostics(self):
+        """Publish ``status()`` on ``/diagnostics`` from now on."""
+        self.diagnostics = Diagnostics(self, self.status)
+
+    def status(self):
+        """Return ``(level, message, values)`` for ``/diagnostics`` (0 ok, 1 warn, 2 error)."""
+        return 0, 'ok', dict(self.counts)
+
+    def subscribe_bytes(self, msg_type, topic, callback, qos):
+        """Subscribe to ``topic`` taking the serialized message (``bytes``), no object built."""
+        return self.create_subscription(msg_type, topic, callback, qos, raw=True)
+
+    def take(self, wire, data, topic):
+        """
+        Check a serialized input with its ``core.wire`` codec.
+
+        Returns
+        -------
+        tuple or None
+            What ``wire.decode`` returns, or None when the message was refused (counted under
+            ``rejected`` and logged).
+
+        """
+        try:
+            return wire.decode(data)
+        except BadMessage as err:
+            self.reject(topic, err)
+            return None
+
+    def reject(self, topic, reason):
+        """Count and log (throttled) a refused ``topic`` message."""
+        self.counts['rejected'] += 1
+        self.get_logger().warn(f'{topic} rejected: {shorten(reason)}',
+                               throttle_duration_sec=1.0)
+
+    def close(self):
+        """Release what the node holds before it is destroyed (nothing by default)."""

@@ -1,0 +1,143 @@
+"""How a node executable runs: the executor, signals, the Jazzy ``main()`` idiom, clean exit."""
+
+import os
+import signal
+import sys
+from pathlib import Path
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from ..core.params import ParameterError
+from .parameters import check_overrides, check_params_files
+
+
+def make_executor():
+    """
+    Build the executor chosen by measurement (``amb bench``): the EventsExecutor.
+
+    ``AMB_EXECUTOR=single`` selects the SingleThreadedExecutor instead.
+    """
+    if os.environ.get('AMB_EXECUTOR', 'events') == 'single':
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor()
+
+
+class StopSignals:
+    """
+    SIGINT and SIGTERM only ask the node to stop; the spin loop ends it cleanly.
+
+    rclpy's own handler shuts the context down at once, under callbacks still running (a timer
+    then publishes on a dead context: ``[FATAL] Exception in 'timers' callback``, or
+    ``EventsExecutor.spin_once`` raises). Here the signal sets a flag; the loop, which wakes at
+    least every 50 ms, sees it between callbacks, closes the node and shuts rclpy down. Before
+    the loop spins (kernels loading, the node being built) a signal interrupts at once, which
+    ``run_node`` catches: the same clean exit, without waiting for the kernels.
+    """
+
+    def __init__(self):
+        from . import early_signals  # a signal during the imports
+        self.received = early_signals[-1] if early_signals else None
+        self.deferred = False  # True while spinning and closing: only the flag is set
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self.handle)
+
+    def handle(self, signum, frame):
+        """Remember the signal; interrupt the start-up, which has nothing to close yet."""
+        self.received = signum
+        if not self.deferred:
+            self.deferred = True  # one interruption only
+            raise KeyboardInterrupt
+
+    def __bool__(self):
+        return self.received is not None
+
+
+def orphan_cleanup():
+    """
+    ``amb run`` died (parent-death signal): remove the run's params file it left behind.
+
+    The launcher names the file in ``AMB_RUN_PARAMS`` and its own PID in ``AMB_RUN_PARENT``.
+    """
+    path, parent = os.environ.get('AMB_RUN_PARAMS'), os.environ.get('AMB_RUN_PARENT')
+    if path and parent and str(os.getppid()) != parent:
+        Path(path).unlink(missing_ok=True)
+
+
+def run_node(factory, args=None, kernels=False):
+    """
+    Spin a node with the Jazzy ``main()`` idiom and a finite timeout (EventsExecutor trap).
+
+    SIGINT and SIGTERM end it cleanly with exit 0 (``StopSignals``); a bad params file or
+    parameter prints one line and exits 2.
+
+    Parameters
+    ----------
+    factory : callable
+        Builds the ``AmbNode`` (after ``rclpy.init``).
+    args : list of str, optional
+        Command-line arguments (``--ros-args ...``).
+    kernels : bool
+        Load the core's compiled kernels before joining the graph (the loop nodes).
+
+    Returns
+    -------
+    int
+        Exit code: 0, 1 when the node stopped on an error it reported, 2 on bad input.
+
+    """
+    stop = StopSignals()
+    name = Path(sys.argv[0]).stem or factory.__module__.rsplit('.', 1)[-1]  # plant, ...
+    node = None
+    code = 0
+    started = False
+    try:
+        if stop:
+            raise KeyboardInterrupt
+        check_params_files(args)
+        if kernels:
+            from ..core.warmup import compile_kernels
+            compile_kernels(stretch=False)
+        started = None  # rclpy.init refusing the command line is bad input
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        started = True
+        if not stop:
+            node = factory()
+            check_overrides(node)
+        if node is not None and not stop:
+            executor = make_executor()
+            executor.add_node(node)
+            stop.deferred = True
+            while not stop and rclpy.ok() and not node.finished:
+                executor.spin_once(timeout_sec=0.05)
+            code = 0 if stop else node.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        stop.deferred = True
+    except (ParameterError, ParameterException, ValueError) as err:  # bad input: one line
+        stop.deferred = True
+        print(f'{name}: error: {err}', file=sys.stderr, flush=True)
+        code = 2
+    except RuntimeError as err:  # rcl refused the command line (e.g. a params file)
+        stop.deferred = True
+        if not stop:  # else the signal interrupted a library that made it its own error
+            if started is not None:
+                raise
+            print(f'{name}: error: {str(err).splitlines()[0]}', file=sys.stderr, flush=True)
+            code = 2
+    finally:
+        stop.deferred = True  # closing is never interrupted
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+        orphan_cleanup()
+    if kernels:
+        # Everything is closed; skip the interpreter's teardown of the compiled kernels
+        # (0.3-0.6 s), so a loop node still exits well within a second of SIGINT/SIGTERM.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
