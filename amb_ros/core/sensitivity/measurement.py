@@ -2,11 +2,12 @@
 Run a sensitivity measurement on a scenario in process, or evaluate a recording.
 
 The scenario is measured from its operating point: the plant starts at equilibrium (the
-scenario's initial state cleared), the
-scenario's own force disturbance is off (it would be a second input), the law stays the
-scenario's. Vi is what the controller sees, the DOF positions from the measured gaps
-``J^+ (g - g0)`` (the gaps carry the injection, the sensor noise and the resolution); the
-excitation E is the ``sensor_injection`` record; ``V0 = Vi - E``.
+scenario's initial state cleared); the scenario's own force disturbance and its scripted
+reference (the setpoint step, the exponential approach) are off (each would be a second
+input: a reference still moving while a line is measured lands in its bin); the law and its
+setpoint stay the scenario's. Vi is what the controller sees, the DOF positions from the
+measured gaps ``J^+ (g - g0)`` (the gaps carry the injection, the sensor noise and the
+resolution); the excitation E is the ``sensor_injection`` record; ``V0 = Vi - E``.
 """
 
 import copy
@@ -19,7 +20,8 @@ from ..bag import topics as T
 
 BASE_OVERRIDES = ('plant.start_at_equilibrium:=true', 'plant.initial_position:=[]',
                   'plant.initial_velocity:=[]', 'plant.initial_flux:=[]',
-                  'disturbance.kind:=none')
+                  'disturbance.kind:=none', 'controller.setpoint_step:=[]',
+                  'controller.decay_amplitude:=[]')
 
 
 def overridden(scenario, overrides):
@@ -35,15 +37,15 @@ def signals(rec, dof_index, plant=None):
     ----------
     rec : Recording
         Simulated or read from a bag (``sensor_injection`` and ``sensors``).
-    dof_index : int
-        DOF index.
+    dof_index : int or None
+        DOF index (None: every DOF).
     plant : Plant, optional
         The rig (for ``J^+`` and ``g0``); the recording's by default.
 
     Returns
     -------
     (ndarray, ndarray)
-        E and Vi, shape (n,) [m or rad].
+        E and Vi, shape (n,) [m or rad] (shape (n, nd) for every DOF).
 
     """
     plant = plant or rec.plant
@@ -58,18 +60,21 @@ def signals(rec, dof_index, plant=None):
     inj_stamps, inj_values = np.asarray(inj.stamp_ns)[order], inj.position[order]
     last = np.r_[inj_stamps[1:] != inj_stamps[:-1], True] if inj_stamps.size else order > 0
     inj_stamps, inj_values = inj_stamps[last], inj_values[last]
-    e = np.zeros(stamps.size)
+    which = range(plant.ndof) if dof_index is None else [dof_index]
+    e = np.zeros((stamps.size, len(which)))
     if inj_stamps.size:
         where = np.minimum(np.searchsorted(inj_stamps, stamps), inj_stamps.size - 1)
         found = inj_stamps[where] == stamps
-        column = (inj.names.index(plant.DOFS[dof_index]) if plant.DOFS[dof_index] in inj.names
-                  else dof_index)
-        e[found] = inj_values[where[found], column]
+        for k, j in enumerate(which):
+            column = inj.names.index(plant.DOFS[j]) if plant.DOFS[j] in inj.names else j
+            e[found, k] = inj_values[where[found], column]
     gaps = sensors.position
     known = set(plant.COILS) <= set(sensors.names)
     cols = [sensors.names.index(c) for c in plant.COILS] if known else list(range(plant.ncoil))
     q = (gaps[:, cols] - plant.g0) @ plant.J_pinv.T
-    return e, q[:, dof_index]
+    if dof_index is None:
+        return e, q
+    return e[:, 0], q[:, dof_index]
 
 
 def evaluate(plan, e, vi, dof, band=None, limits=est.ZONE_LIMITS,

@@ -70,6 +70,35 @@ def zoh(A, B, dt):
     return e[:n, :n], e[:n, n:]
 
 
+def current_jacobian(plant, x_op):
+    """
+    Jacobian of the current sensor ``i(g0 + J q, phi)`` at ``x_op`` (central differences).
+
+    Returns
+    -------
+    ndarray, shape (nc, nx)
+        ``di/dx`` [A per unit of the state]; the velocity columns are zero.
+
+    """
+    nd, nc = plant.ndof, plant.ncoil
+    q_op, phi_op = x_op[:nd], x_op[2 * nd:]
+    g_op = plant.gaps(q_op)
+    Ci = np.zeros((nc, plant.nx))
+    for j in range(nd):
+        h = 1e-7 * max(abs(q_op[j]), float(np.atleast_1d(plant.clearance_box())[j]))
+        dq = np.zeros(nd)
+        dq[j] = h
+        Ci[:, j] = (plant.current(plant.gaps(q_op + dq), phi_op)
+                    - plant.current(plant.gaps(q_op - dq), phi_op)) / (2 * h)
+    for c in range(nc):
+        h = 1e-7 * max(abs(phi_op[c]), plant.area[c] * 0.3)
+        dphi = np.zeros(nc)
+        dphi[c] = h
+        Ci[:, 2 * nd + c] = (plant.current(g_op, phi_op + dphi)
+                             - plant.current(g_op, phi_op - dphi)) / (2 * h)
+    return Ci
+
+
 def pid_loop(loop, x_op, force_input=False):
     """
     Closed-loop state-space model from the sensor injection E to the controller input Vi.
@@ -96,7 +125,7 @@ def pid_loop(loop, x_op, force_input=False):
     plant, ctrl = loop.plant, law.plant
     nd, nc, nx = plant.ndof, plant.ncoil, plant.nx
     dt = loop.dt
-    q_op, phi_op = x_op[:nd], x_op[2 * nd:]
+    q_op = x_op[:nd]
     v_op = plant.holding_voltage(x_op)
     A, B = plant.linearize(x_op, v_op)
     A, B = np.asarray(A), np.asarray(B)
@@ -109,21 +138,7 @@ def pid_loop(loop, x_op, force_input=False):
     B_force[nd:2 * nd] = np.linalg.inv(plant.M)
     Ad, B_all = zoh(A, np.hstack((B, B_force)), dt)
     Bd, Bd_force = B_all[:, :nc], B_all[:, nc:]
-    # current sensor: i(g0 + J q, phi), linearized
-    g_op = plant.gaps(q_op)
-    Ci = np.zeros((nc, nx))
-    for j in range(nd):
-        h = 1e-7 * max(abs(q_op[j]), float(np.atleast_1d(plant.clearance_box())[j]))
-        dq = np.zeros(nd)
-        dq[j] = h
-        Ci[:, j] = (plant.current(plant.gaps(q_op + dq), phi_op)
-                    - plant.current(plant.gaps(q_op - dq), phi_op)) / (2 * h)
-    for c in range(nc):
-        h = 1e-7 * max(abs(phi_op[c]), plant.area[c] * 0.3)
-        dphi = np.zeros(nc)
-        dphi[c] = h
-        Ci[:, 2 * nd + c] = (plant.current(g_op, phi_op + dphi)
-                             - plant.current(g_op, phi_op - dphi)) / (2 * h)
+    Ci = current_jacobian(plant, x_op)
     # controller input u = J^+ (g - g0) = Pq (q + E)
     Pq = ctrl.J_pinv @ plant.J
     Sx = np.zeros((nd, nx))
