@@ -57,3 +57,27 @@ def test_amb_sensitivity_compliance_prints_json_and_refuses_a_coupled_dof(tmp_pa
     assert (tmp_path / 'c' / 'compliance.json').exists()
     assert main(['sensitivity', 'shaft_pid', '--compliance', '--dof', 'y0']) == 2
     assert 'acts on y0 alone' in capsys.readouterr().err
+
+
+def test_compliance_plot_page_with_the_theory(tmp_path, capsys):
+    import json
+    import matplotlib.image
+    from amb_ros.tools.cli import main
+    from amb_ros.tools.report import PAGE_PIXELS
+    out = tmp_path / 'c'
+    quiet = [w for k in QUIET for w in ('-p', k)]  # noise-free: the theory line by line
+    assert main(['sensitivity', 'beam_pid', '--compliance', '--plot', '--json', '--band', '5',
+                 '300', '--resolution', '59', '--amplitude', '0.5', '--out', str(out)]
+                + quiet) == 0
+    captured = capsys.readouterr()
+    (result,) = [json.loads(line) for line in captured.out.splitlines()]
+    assert len(result['theory_db']) == len(result['frequency_hz']) == 6
+    assert result['theory_difference_db_max'] < 0.1
+    assert f'plot: {out / "compliance.png"}' in captured.err
+    image = matplotlib.image.imread(out / 'compliance.png')
+    assert image.shape[:2] == (PAGE_PIXELS[1], PAGE_PIXELS[0])
+    ink = image[..., :3].min(axis=2) < 0.5  # dark pixels: axes, text and the curves
+    assert 0.005 < ink.mean() < 0.5
+    # the analytic curve is drawn (dashed C0) beside the measured dots in the same colour
+    blue = (np.abs(image[..., 0] - 0.12) < 0.08) & (np.abs(image[..., 2] - 0.71) < 0.1)
+    assert blue.sum() > 500

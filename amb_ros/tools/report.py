@@ -10,6 +10,8 @@ Plot reports of recorded runs (PNG, Agg): four pages per bag and a comparison pa
 - ``effort.png``: control effort (currents, voltages) and the disturbance (the wrench and the
   sensor-side injection).
 - ``comparison.png`` (several bags): positions, flux, currents and voltages side by side.
+- ``compliance.png`` (``amb sensitivity --compliance --plot``): compliance, its phase and the
+  dynamic stiffness per DOF with the analytic curve, and the coherence.
 
 Every time axis carries markers at parameter changes (``/parameter_events`` and the scripted
 changes of ``amb sim --at``), law switches (``controller/active_law``), watchdog trips and
@@ -649,3 +651,58 @@ def comparison_pages(datasets, folder, name='comparison.png'):
             _note(ax, 'no bag has this topic')
         _legend(ax, fontsize=6, ncol=2)
     return _save(fig, Path(folder) / name)
+
+
+def compliance_page(results, out_path, title=''):
+    """
+    Write the compliance Bode page of ``amb sensitivity --compliance --plot``.
+
+    Panels: |C| = |q / F| [dB re 1 m/N or rad/(N m)] and its phase, the dynamic stiffness
+    ``|F / q|`` [N/m or N m/rad] on a log axis, and the coherence per line; measured lines as
+    dots, the analytic curve of the linearized loop (a PID's) dashed where the results carry
+    it (``theory_db``, ``theory_phase_deg``).
+
+    Parameters
+    ----------
+    results : list of dict
+        ``compliance.measure_compliance`` results (one per DOF).
+    out_path : Path
+        PNG file.
+    title : str
+        Scenario name for the page title.
+
+    Returns
+    -------
+    Path
+
+    """
+    fig, axes = _page(2, 2, f'Compliance and dynamic stiffness {title}'.strip())
+    (a_mag, a_k), (a_ph, a_coh) = axes
+    for k, r in enumerate(results):
+        color = f'C{k % 10}'
+        f = np.array(r['frequency_hz'])
+        if f.size == 0:
+            continue
+        label = f'{r["dof"]} ({r["channel"]})'
+        a_mag.semilogx(f, r['compliance_db'], '.', color=color, label=f'{label} measured')
+        a_ph.semilogx(f, r['compliance_phase_deg'], '.', color=color)
+        a_k.loglog(f, r['dynamic_stiffness'], '.', color=color, label=f'{label} measured')
+        a_coh.semilogx(f, r['coherence'], '.', color=color, label=label)
+        if r.get('theory_db'):
+            theory = np.array(r['theory_db'])
+            a_mag.semilogx(f, theory, '--', color=color, label=f'{label} analytic')
+            a_k.loglog(f, 10.0 ** (-theory / 20.0), '--', color=color,
+                       label=f'{label} analytic')
+        if r.get('theory_phase_deg'):
+            a_ph.semilogx(f, r['theory_phase_deg'], '--', color=color)
+    for ax, (heading, unit) in zip((a_mag, a_k, a_ph, a_coh), (
+            ('compliance |q / F|', '|C| [dB re 1 m/N or rad/(N m)]'),
+            ('dynamic stiffness |F / q|', '[N/m or N m/rad]'),
+            ('compliance phase', 'phase [deg]'), ('coherence', 'coherence'))):
+        ax.set(title=heading, xlabel='frequency [Hz]', ylabel=unit)
+        ax.grid(True, which='both', alpha=0.3)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        if not ax.lines:
+            _note(ax, 'no line retained')
+        _legend(ax, fontsize=7)
+    return _save(fig, out_path)

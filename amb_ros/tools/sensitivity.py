@@ -4,8 +4,11 @@
 ``amb sensitivity SCENARIO`` excites each selected DOF in turn at the sensor summing point
 (in process with ``amb sim``, or through the lockstep node network with ``--network``),
 records each run in a bag under ``--out`` and estimates Gs, Go and Gc with the coherence, the
-peak |Gs|, the zone and the margins; on a PID loop the analytic sensitivity of the linearized
-sampled loop is computed beside it. ``amb sensitivity BAG`` analyzes a recorded injection
+peak |Gs|, the zone and the margins; on a PID loop, and on a static law linearized at its
+operating point (``core.sensitivity.linearized``), the analytic sensitivity of the linearized
+sampled loop is computed beside it. ``--whirl`` measures a rotor's forward and backward
+whirl in each bearing plane (``core.sensitivity.whirl``), ``--compliance`` the force to
+displacement response. ``amb sensitivity BAG`` analyzes a recorded injection
 (``sensor_injection`` and ``sensors``), from amb or any other tool.
 """
 
@@ -27,6 +30,8 @@ from ..core.sensitivity.measurement import (BASE_OVERRIDES, evaluate, measure, o
 
 PLAN_KEY = 'sensitivity_plan'
 AMPLITUDE = 0.01  # default excitation, share of the DOF's clearance
+SETTLE_S = 0.3    # least settling time of a stepped-sine line [s]
+SETTLE_MAX_S = 5.0  # largest automatic settling time [s]
 
 
 def _fail(message):
@@ -123,19 +128,47 @@ def detect_plan(e, rate_hz, resolution):
     return Plan('chirp', rate_hz, n, start=start, nperseg=nperseg, periodic=False)
 
 
-def _with_theory(result, scenario, dof_index):
-    """Add the analytic Gs of a PID loop at the retained lines (and the largest difference)."""
-    from ..core.sensitivity.theory import sensitivity
+def _loop_model(scenario):
+    """Return the stable linearized loop (PID or static law), or None and the reason."""
+    from ..core.sensitivity.linearized import loop_model
+    try:
+        model, loop = loop_model(scenario)
+    except ValueError as err:
+        return None, str(err)
+    radius = float(np.max(np.abs(np.linalg.eigvals(model[0]))))
+    if radius >= 1.0:  # e.g. a zero-bias law: no linear gain at zero current
+        return None, f'the linearized loop is not stable (pole radius {radius:.6f})'
+    return (model, loop), None
+
+
+def _with_theory(result, scenario, dof_index, model=None):
+    """Add the analytic Gs of the linearized loop at the retained lines (and the largest gap)."""
+    from ..core.sensitivity.theory import frequency_response
     f = np.array(result['frequency_hz'])
-    if f.size == 0:
+    model = model or _loop_model(scenario)[0]
+    if f.size == 0 or model is None:
         return result
-    th, radius = sensitivity(scenario, f, dof_index)
+    (A, B, C, D), loop = model
+    th = frequency_response((A, B, C, D), f, loop.rate_hz)[:, dof_index, dof_index]
     theory_db = est.db(th)
     result['theory_db'] = theory_db.tolist()
     result['theory_difference_db_max'] = float(np.max(np.abs(
         np.array(result['sensitivity_db']) - theory_db)))
-    result['theory_pole_radius'] = radius
+    result['theory_pole_radius'] = float(np.max(np.abs(np.linalg.eigvals(A))))
     return result
+
+
+def _settle(args, model, signal):
+    """Settling time per stepped-sine line [s]: --settle, else 5 time constants of the loop."""
+    if signal != 'stepped_sine':
+        return None
+    if args.settle is not None:
+        return args.settle
+    if model is None:
+        return SETTLE_S
+    from ..core.sensitivity.linearized import settle_time
+    (A, B, C, D), loop = model
+    return settle_time((A, B, C, D), loop.rate_hz, floor=SETTLE_S, cap=SETTLE_MAX_S)
 
 
 def _network_run(name, overrides, duration, bag):
@@ -167,13 +200,16 @@ def measure_scenario(args, scenario, out):
     if args.network and signal == 'stepped_sine':
         raise ValueError('--network needs a multisine or chirp (a stepped sine is a series '
                          'of timed parameter changes the network cannot take exactly)')
-    law = scenario.controller_params()[0].law
+    model, _ = _loop_model(scenario)
+    settle = _settle(args, model, signal)
+    options = {} if settle is None else {'settle': settle}
     results = []
     for name in dofs:
         j = plant.DOFS.index(name)
         amplitude = (args.amplitude if args.amplitude is not None
                      else AMPLITUDE * float(np.atleast_1d(plant.clearance_box())[j]))
-        plan = make_plan(signal, scenario.rate_hz(), band, amplitude, args.resolution)
+        plan = make_plan(signal, scenario.rate_hz(), band, amplitude, args.resolution,
+                         **options)
         bag = out / name
         if bag.exists():
             raise ValueError(f'bag {bag} already exists')
@@ -188,14 +224,58 @@ def measure_scenario(args, scenario, out):
         else:
             result, rec = measure(scenario, j, signal, band, amplitude, args.resolution,
                                   tuple(args.zones), check_linearity=not args.no_linearity,
-                                  recording=True)
+                                  recording=True, **options)
             out.mkdir(parents=True, exist_ok=True)
             write_recording(rec, bag, 'mcap', meta)
         result['bag'] = str(bag)
         result['source'] = 'network' if args.network else 'amb sim'
-        if law == 'pid':
-            _with_theory(result, scenario, j)
+        result['settle_s'] = settle
+        _with_theory(result, scenario, j, model)
         results.append(result)
+    return results
+
+
+def measure_whirl_of(args, scenario, out):
+    """Measure forward and/or backward whirl in every selected bearing plane; the results."""
+    from ..core.bag.writer import write_recording
+    from ..core.plants import make_plant
+    from ..core.sensitivity import whirl as W
+    plant = make_plant(scenario.model(), scenario.rig('plant'))
+    planes = W.bearing_planes(plant)
+    if not planes:
+        raise ValueError(f'--whirl: {scenario.model()} has no bearing plane (y-z) to whirl in')
+    chosen = args.plane or list(planes)
+    unknown = [p for p in chosen if p not in planes]
+    if unknown:
+        raise ValueError(f'unknown plane(s) {", ".join(unknown)}; {scenario.model()} has '
+                         f'{", ".join(planes)}')
+    band = tuple(args.band) if args.band else default_band(scenario)
+    whirls = W.WHIRLS if args.whirl == 'both' else (args.whirl,)
+    model, _ = _loop_model(scenario)
+    settle = _settle(args, model, 'stepped_sine')
+    amplitude = (args.amplitude if args.amplitude is not None
+                 else AMPLITUDE * float(np.min(np.atleast_1d(plant.clearance_box())[:2])))
+    results = []
+    for plane in chosen:
+        for whirl in whirls:
+            bag = out / f'{plane}_{whirl}'
+            if bag.exists():
+                raise ValueError(f'bag {bag} already exists')
+            result, rec = W.measure_whirl(scenario, plane, whirl, band, amplitude,
+                                          args.resolution, tuple(args.zones),
+                                          args.min_coherence, recording=True, settle=settle)
+            out.mkdir(parents=True, exist_ok=True)
+            write_recording(rec, bag, 'mcap', {'sensitivity_whirl': {
+                'plane': plane, 'whirl': whirl, 'band': list(band), 'amplitude': amplitude}})
+            result.update(bag=str(bag), source='amb sim', settle_s=settle)
+            f = np.array(result['frequency_hz'])
+            if model is not None and f.size:
+                th, radius = W.theory(scenario, f, plane, whirl)
+                result['theory_db'] = est.db(th).tolist()
+                result['theory_difference_db_max'] = float(np.max(np.abs(
+                    np.array(result['sensitivity_db']) - est.db(th))))
+                result['theory_pole_radius'] = radius
+            results.append(result)
     return results
 
 
@@ -246,8 +326,9 @@ def analyze_bag(args, path):
 def _print_text(results, out=sys.stdout):
     for r in results:
         peak = r['peak_sensitivity_db']
-        text = (f'{r["dof"]:6s} peak |Gs| {peak:.2f} dB at {r["peak_frequency_hz"]:.4g} Hz, '
-                f'zone {r["zone"]}' if peak is not None else f'{r["dof"]:6s} no line retained')
+        name = r['dof'] + (f' {r["whirl"]}' if r.get('whirl') else '')
+        text = (f'{name:6s} peak |Gs| {peak:.2f} dB at {r["peak_frequency_hz"]:.4g} Hz, '
+                f'zone {r["zone"]}' if peak is not None else f'{name:6s} no line retained')
         gm, pm = r['gain_margin_db'], r['phase_margin_deg']
         text += ', gain margin ' + ('-' if gm is None else f'{gm:.2f} dB')
         text += ', phase margin ' + ('-' if pm is None else f'{pm:.1f} deg')
@@ -297,7 +378,7 @@ def plot(results, path, title='', limits=est.ZONE_LIMITS):
         f = np.array(r['frequency_hz'])
         if f.size == 0:
             continue
-        label = r['dof']
+        label = r['dof'] + (f' {r["whirl"]}' if r.get('whirl') else '')
         a_gs.semilogx(f, r['sensitivity_db'], '.-', color=color, label=f'{label} measured')
         if r.get('theory_db'):
             a_gs.semilogx(f, r['theory_db'], '--', color=color, label=f'{label} analytic')
@@ -355,8 +436,23 @@ def measure_compliance_of(args, scenario):
         result = measure_compliance(scenario, j, args.signal or 'stepped_sine', band,
                                     amplitude, args.resolution, args.min_coherence)
         result['source'] = 'amb sim'
+        _with_compliance_theory(result, scenario, j)
         results.append(result)
     return results
+
+
+def _with_compliance_theory(result, scenario, dof_index):
+    """Add the analytic compliance of a PID loop at the retained lines (dB, deg, gap)."""
+    from ..core.sensitivity.theory import compliance
+    f = np.array(result['frequency_hz'])
+    if f.size == 0 or scenario.controller_params()[0].law != 'pid':
+        return result
+    th = compliance(scenario, f, dof_index)
+    result['theory_db'] = est.db(th).tolist()
+    result['theory_phase_deg'] = np.angle(th, deg=True).tolist()
+    result['theory_difference_db_max'] = float(np.max(np.abs(
+        np.array(result['compliance_db']) - est.db(th))))
+    return result
 
 
 def _has_channel(plant, j):
@@ -381,9 +477,9 @@ def compliance_main(args):
     """Run ``amb sensitivity SCENARIO --compliance``; return the exit code."""
     from ..core.scenario import Scenario
     try:
-        if (Path(args.source) / 'metadata.yaml').exists() or args.network or args.plot:
+        if (Path(args.source) / 'metadata.yaml').exists() or args.network or args.whirl:
             raise ValueError('--compliance measures a scenario in process (no bag, '
-                             '--network or --plot)')
+                             '--network or --whirl)')
         if args.signal not in (None, 'stepped_sine', 'chirp'):
             raise ValueError('--compliance takes a stepped_sine or a chirp')
         if args.amplitude is not None and not (0.0 < args.amplitude <= 1e5):
@@ -404,6 +500,10 @@ def compliance_main(args):
     with open(out / 'compliance.json', 'w') as handle:
         for r in results:
             handle.write(json.dumps(r) + '\n')
+    if args.plot:
+        from .report import compliance_page
+        page = compliance_page(results, out / 'compliance.png', scenario.name)
+        print(f'plot: {page}', file=sys.stderr)
     print(f'results: {out / "compliance.json"}', file=sys.stderr)
     return 0
 
@@ -421,6 +521,14 @@ def main(args):
             raise ValueError(f'--resolution {args.resolution:g} must be > 0')
         if len(args.zones) != 3 or not (0.0 < args.zones[0] < args.zones[1] < args.zones[2]):
             raise ValueError('--zones needs three increasing limits > 0')
+        if args.settle is not None and not (0.0 <= args.settle <= 60.0):
+            raise ValueError(f'--settle {args.settle:g} s must be in [0, 60]')
+        if args.plane and not args.whirl:
+            raise ValueError('--plane selects a bearing plane of --whirl')
+        if args.whirl and (args.network or args.signal not in (None, 'stepped_sine')
+                           or (source / 'metadata.yaml').exists()):
+            raise ValueError('--whirl measures a scenario in process with a stepped sine '
+                             '(the node network\'s generator excites one DOF)')
         if (source / 'metadata.yaml').exists():
             if args.network:
                 raise ValueError('--network measures a scenario, not a bag')
@@ -434,8 +542,13 @@ def main(args):
             scenario.validate()
             out = Path(args.out) if args.out else Path('runs') / (
                 f'{scenario.name}_sensitivity_{time.strftime("%Y%m%d-%H%M%S")}')
-            results = measure_scenario(args, scenario, out)
-            title = scenario.name + (' (network)' if args.network else '')
+            if args.whirl:
+                results = measure_whirl_of(args, scenario, out)
+                speed = results[0]['rotor_speed'] if results else 0.0
+                title = f'{scenario.name} whirl at {speed:g} rad/s'
+            else:
+                results = measure_scenario(args, scenario, out)
+                title = scenario.name + (' (network)' if args.network else '')
     except (ParameterError, ValueError, BagError, KeyError) as err:
         return _fail(err)
     for r in results:
@@ -485,11 +598,22 @@ def add_parser(sub):
                    help='lines below this coherence are dropped and listed (default 0.9)')
     p.add_argument('--no-linearity', action='store_true',
                    help='skip the amplitude-halving repeat (in process)')
+    p.add_argument('--settle', type=float, metavar='S',
+                   help='settling time of each stepped-sine line [s] (default five time '
+                        'constants of the slowest pole of the linearized loop, 0.3 .. 5 s; '
+                        '0.3 s without a linearization)')
+    p.add_argument('--whirl', choices=('forward', 'backward', 'both'),
+                   help='directional sensitivity of a rotor in each bearing plane: a '
+                        'rotating excitation (y + j z) with the spin (forward) or against it '
+                        '(backward); in process, stepped sine; --amplitude is its radius')
+    p.add_argument('--plane', action='append', default=[], metavar='NAME',
+                   help='bearing plane of --whirl (repeatable; default every plane: left, '
+                        'right for the shaft, xy for the disk)')
     p.add_argument('--compliance', action='store_true',
                    help='measure the compliance instead (force or torque on the DOF through '
                         'the disturbance channel that acts on it alone -> displacement; '
                         '--amplitude in N or N m; stepped_sine or chirp; writes '
-                        'compliance.json)')
+                        'compliance.json, with --plot compliance.png)')
     p.add_argument('--network', action='store_true',
                    help='measure through the lockstep node network (amb run) instead of '
                         'amb sim; keep it short (lockstep runs ~300 samples/s)')
@@ -497,7 +621,8 @@ def add_parser(sub):
                    metavar='NODE.PARAM:=VALUE', help='scenario parameter override')
     p.add_argument('--json', action='store_true', help='one JSON object per DOF and line')
     p.add_argument('--plot', action='store_true',
-                   help='Bode page (|Gs| with the zone boundaries, Go, Gc, coherence)')
+                   help='Bode page (|Gs| with the zone boundaries, Go, Gc, coherence; with '
+                        '--compliance the compliance and dynamic stiffness page)')
     p.add_argument('--out', metavar='DIR',
                    help='folder of the bags (one per DOF), sensitivity.json and the plot '
                         '(default runs/<scenario>_sensitivity_<time>, or <bag>_sensitivity)')
@@ -506,4 +631,4 @@ def add_parser(sub):
 
 
 __all__ = ['add_parser', 'analyze_bag', 'default_band', 'detect_plan', 'main',
-           'measure_scenario', 'plot']
+           'measure_scenario', 'measure_whirl_of', 'plot']
