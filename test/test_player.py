@@ -98,7 +98,7 @@ def test_a_bag_written_by_another_tool_plays_and_analyzes(tmp_path):
     assert read_bag(copy).counts['/sensors'] == 200
 
 
-def test_recorder_splits_by_size_into_complete_bags(run_scenario, tmp_path):
+def test_recorder_splits_by_size_into_one_bag_of_several_files(run_scenario, tmp_path):
     run = run_scenario('baloh_beam_product_sine', 0.3, '/**.rate_hz:=1000.0')
     original = write_recording(run, tmp_path / 'original')
     recorder_out = tmp_path / 'parts'
@@ -115,10 +115,12 @@ def test_recorder_splits_by_size_into_complete_bags(run_scenario, tmp_path):
         assert player.wait(120) == 0
     finally:
         stop(recorder)
-    parts = sorted(tmp_path.glob('parts*'), key=lambda p: (len(p.name), p.name))
-    assert len(parts) > 1
-    counts = [read_bag(p).counts['/sensors'] for p in parts]  # every part opens on its own
-    assert sum(counts) == 300
+    assert sorted(p.name for p in tmp_path.glob('parts*')) == ['parts']  # no sibling bags
+    files = sorted(recorder_out.glob('*.mcap'))
+    assert len(files) > 1 and {f.name for f in files} == {
+        f'parts_{k}.mcap' for k in range(len(files))}
+    assert read_bag(recorder_out).counts['/sensors'] == 300  # the files read as one bag
+    assert raw_messages(recorder_out, '/sensors') == raw_messages(original, '/sensors')
 
 
 def test_a_killed_mcap_recording_is_recovered_up_to_the_last_chunk(run_scenario, tmp_path):

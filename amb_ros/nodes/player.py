@@ -7,6 +7,15 @@ end), ``publish_clock``, ``paused`` (pause/resume at runtime) and ``wait_for_sub
 After the last message the node exits, as ``ros2 bag play`` does (``loop`` plays again).
 A topic whose message type is not installed here is skipped with a one-line note; the others
 play.
+
+Each topic is published with the QoS it was recorded with (``offered_qos_profiles`` of the
+bag, as ``ros2 bag play`` adapts it): RELIABLE if every recorded publisher was, else
+BEST_EFFORT; TRANSIENT_LOCAL if every one was, else VOLATILE; KEEP_LAST with the recorded
+depth, or 1 for a latched topic (a late subscriber gets the last message, e.g. the last
+``controller/active_law``) and 1000 otherwise when the depth is not recorded (publisher info
+reports none); a finite deadline and lifespan are kept, liveliness is AUTOMATIC. A bag without
+QoS (another tool's, or an older one) plays ``controller/active_law`` latched and the rest as
+the loop topics.
 """
 
 import sys
@@ -14,6 +23,9 @@ import time
 from dataclasses import dataclass
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import QosDurability, QosHistory, QosReliability
 from rosgraph_msgs.msg import Clock
 
 from .base import AmbNode
@@ -49,6 +61,50 @@ def installed(msgtype):
         return message_class(msgtype)
     except (ImportError, AttributeError, ValueError):
         return None
+
+
+#: QoS durations at or past this are infinite (rmw's RMW_DURATION_INFINITE is 2**63 - 1 ns).
+_INFINITE_NS = 2**62
+
+
+def _duration(value):
+    """Return a recorded ``QosTime`` as a Duration (None when 0, the default, or infinite)."""
+    ns = int(value.sec) * 10**9 + int(value.nsec)
+    return Duration(nanoseconds=ns) if 0 < ns < _INFINITE_NS else None
+
+
+def replay_qos(offers, default):
+    """
+    Return the QoS to publish a recorded topic with.
+
+    Parameters
+    ----------
+    offers : sequence of rosbags.interfaces.Qos
+        The topic's ``offered_qos_profiles`` from the bag (one per recorded publisher).
+    default : rclpy.qos.QoSProfile
+        For a topic without recorded QoS.
+
+    Returns
+    -------
+    rclpy.qos.QoSProfile
+
+    """
+    if not offers:
+        return default
+    latched = all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offers)
+    depths = [int(q.depth) for q in offers if q.history == QosHistory.KEEP_LAST and q.depth > 0]
+    profile = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=max(depths) if depths else (1 if latched else LOOP_QOS.depth),
+        reliability=(ReliabilityPolicy.RELIABLE
+                     if all(q.reliability == QosReliability.RELIABLE for q in offers)
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    for name in ('deadline', 'lifespan'):
+        value = _duration(getattr(offers[0], name))
+        if value is not None:
+            setattr(profile, name, value)
+    return profile
 
 
 class PlayerNode(AmbNode):
@@ -93,9 +149,13 @@ class PlayerNode(AmbNode):
                          for conn, stamp, data in reader.messages(connections=conns)
                          if stamp >= start and (stop is None or stamp < stop)]
         reader.close()
-        self.pubs = {c.topic: self.create_publisher(
-            classes[c.topic], c.topic,
-            LATCHED_QOS if c.topic == T.bag_topic(T.ACTIVE_LAW) else LOOP_QOS) for c in conns}
+        self.pubs = {}
+        for c in conns:
+            default = LATCHED_QOS if c.topic == T.bag_topic(T.ACTIVE_LAW) else LOOP_QOS
+            offers = getattr(c.ext, 'offered_qos_profiles', None) or []
+            if c.topic not in self.pubs:
+                self.pubs[c.topic] = self.create_publisher(classes[c.topic], c.topic,
+                                                           replay_qos(offers, default))
         self.pub_clock = self.create_publisher(Clock, '/clock', LOOP_QOS) if self.clock else None
         self.index = 0
         self.origin = None

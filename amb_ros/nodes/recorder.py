@@ -1,21 +1,46 @@
 """
 ``recorder`` node: raw (serialized) subscriptions written straight into a rosbag2 bag.
 
-The bytes go to rosbags' Writer as they arrive (no decode), with the message definitions of
+The bytes go to the bag writer as they arrive (no decode), with the message definitions of
 the Jazzy type store, so the bag opens in ``ros2 bag info/play``, Foxglove and PlotJuggler.
-``topics`` empty records the loop topics plus ``/parameter_events``, ``/diagnostics`` and
-``/clock``; ``['*']`` records every topic discovered while it runs. mcap by default (flushed
-as it goes), sqlite3 on request (committed at close). The bag is finalized on SIGINT and
-SIGTERM. Bag time is the receive time (system clock) of each message. ``max_bag_size`` and
-``max_bag_duration`` split the recording into complete bags ``<path>``, ``<path>_1``, ...
+``topics`` empty records the loop topics plus ``/parameter_events``, ``/diagnostics`` and the
+clock; ``['*']`` records every topic discovered while it runs. The loop topics and the clock
+are resolved in the node's namespace (``-r __ns:=/rig1`` records ``/rig1/sensors``, ... and,
+with the launcher's ``/clock:=/rig1/clock``, ``/rig1/clock``); ``/diagnostics`` and
+``/parameter_events`` stay absolute. Bag topic names are the resolved names. mcap by default
+(flushed every second of wall time), sqlite3 on request (committed at close). The bag is
+finalized on SIGINT and SIGTERM.
+
+Bag time. Realtime (``use_sim_time`` false): the receive time (system clock) of each message.
+On sim time (``use_sim_time:=true``, as ``amb run`` starts it in lockstep; ``ros2 bag record
+--use-sim-time``): the rig's clock. A message with a header (JointState, WrenchStamped,
+DiagnosticArray, ...) gets its header stamp, a ``rosgraph_msgs/Clock`` its clock, any other
+(``controller/active_law``, ``/parameter_events``) the node's sim-time clock when it arrives;
+a header stamp more than a day off the sim clock (a node on the system clock) gets the sim
+clock too. A lockstep bag is thus on the timeline of ``amb sim``'s bags: the first sample at
+0 ns, its duration the rig time of the run, and ``player publish_clock:=true`` replays it.
+Bag times are kept non-decreasing per topic.
+
+QoS. Each topic's bag connection is made at its first message and records as
+``offered_qos_profiles`` the QoS of the publishers the recorder sees then
+(``get_publishers_info_by_topic``; the QoS the recorder subscribed with if it sees none); a
+topic that got no message is added at close with the subscription's QoS.
+
+Split. ``max_bag_size`` (message bytes per file) and ``max_bag_duration`` (bag time per file)
+split the recording, as rosbag2 does, into one bag folder with several storage files
+``<path>/<name>_0.mcap``, ``<name>_1.mcap``, ... and one metadata.yaml listing them all.
 """
 
 import importlib
+import struct
 import time
 from dataclasses import dataclass
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
 
 from .base import AmbNode
 from .lifecycle import run_node
@@ -25,6 +50,10 @@ from ..core.bag.writer import open_writer, typestore
 from ..core.params import Params, param
 
 EXTRA = {'/parameter_events': T.PARAMETER_EVENT, '/clock': T.CLOCK}
+HEADER = 'std_msgs/msg/Header'
+#: A header stamp this far off the sim clock is not on the rig's timeline [ns] (one day).
+STAMP_TRUST_NS = 86_400 * 10**9
+_STAMP = {0: struct.Struct('>iI'), 1: struct.Struct('<iI')}  # by the CDR endianness byte
 
 
 @dataclass(frozen=True)
@@ -43,6 +72,36 @@ def message_class(msgtype):
     return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
+def _time(duration):
+    """Convert a ``rclpy.duration.Duration`` to a rosbags ``QosTime``."""
+    ns = int(duration.nanoseconds)
+    return QosTime(sec=ns // 10**9, nsec=ns % 10**9)
+
+
+def bag_qos(profile):
+    """
+    Convert a ``rclpy.qos.QoSProfile`` to the rosbags ``Qos`` of ``offered_qos_profiles``.
+
+    The policy values are the same rmw enumerations on both sides (publisher info reports
+    history UNKNOWN and depth 0, as rosbag2 records them too).
+    """
+    return Qos(history=QosHistory(int(profile.history)), depth=int(profile.depth),
+               reliability=QosReliability(int(profile.reliability)),
+               durability=QosDurability(int(profile.durability)),
+               deadline=_time(profile.deadline), lifespan=_time(profile.lifespan),
+               liveliness=QosLiveliness(int(profile.liveliness)),
+               liveliness_lease_duration=_time(profile.liveliness_lease_duration),
+               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+def stamped(store, msgtype):
+    """Whether the message starts with a stamp: a ``std_msgs/Header``, or a ``Clock``."""
+    if msgtype == T.CLOCK:
+        return True
+    fields = store.fielddefs.get(msgtype, ((), ()))[1]
+    return bool(fields) and fields[0][1][1] == HEADER
+
+
 class RecorderNode(AmbNode):
     """The bag recorder node."""
 
@@ -58,30 +117,31 @@ class RecorderNode(AmbNode):
             read_only=True)).value
         topics = [t for t in topics if t]
         self.max_bytes = self.declare_parameter('max_bag_size', 0, ParameterDescriptor(
-            description='split: start the next bag after this many bytes [B] (0 = never)',
-            read_only=True)).value
+            description='split: start the next file after this many message bytes [B] '
+                        '(0 = never)', read_only=True)).value
         self.max_seconds = self.declare_parameter('max_bag_duration', 0.0, ParameterDescriptor(
-            description='split: start the next bag after this long [s] (0 = never)',
+            description='split: start the next file after this much bag time [s] (0 = never)',
             read_only=True)).value
         RecorderParams(path=self.path, storage=storage, max_bag_size=self.max_bytes,
                        max_bag_duration=self.max_seconds)  # ParameterError: one line, exit 2
+        self.sim_time = bool(self.get_parameter('use_sim_time').value)
         self.storage = storage
         self.store = typestore()
-        self.part = 0
-        self.bags = [self.path]
         self.writer = open_writer(self.path, storage)
-        self.opened = time.monotonic()
-        self.written = 0
-        self.types = {}
+        self.file_start = None   # bag time of the first message of the present file [ns]
+        self.written = 0         # message bytes in the present file
+        self.types, self.qos, self.stamped, self.last = {}, {}, {}, {}
         self.connections = {}
-        self.counts = {}
+        self.messages = {}       # per topic: messages written
+        self.law_topic = self.resolve_topic_name(T.ACTIVE_LAW)
+        self.clock_topic = self.resolve_topic_name('/clock')
         self.every = topics == ['*']
-        wanted = {}
+        known = {self.resolve_topic_name(t): ty for t, ty in T.LOOP_TOPICS.items()}
+        known.update({self.resolve_topic_name(t): ty for t, ty in EXTRA.items()})
         if not topics or self.every:
-            wanted = {T.bag_topic(t): ty for t, ty in T.LOOP_TOPICS.items()}
-            wanted.update(EXTRA)
+            wanted = dict(known)
         else:
-            known = dict({T.bag_topic(t): ty for t, ty in T.LOOP_TOPICS.items()}, **EXTRA)
+            wanted = {}
             for topic in topics:
                 name = self.resolve_topic_name(topic)
                 wanted[name] = known.get(name)
@@ -89,51 +149,69 @@ class RecorderNode(AmbNode):
             if msgtype:
                 self.subscribe(topic, msgtype)
         self.pending = {t for t, ty in wanted.items() if not ty}
+        wall = Clock(clock_type=ClockType.STEADY_TIME)  # not sim time: it may stand still
         if self.every or self.pending:
-            self.create_timer(0.5, self.discover)
-        self.create_timer(1.0, self.flush)
+            self.create_timer(0.5, self.discover, clock=wall)
+        self.create_timer(1.0, self.flush, clock=wall)
         self.start_diagnostics()
 
     def subscribe(self, topic, msgtype):
-        """Open a raw subscription and its bag connection."""
-        if topic in self.connections:
+        """Open a raw subscription; its bag connection follows at the first message."""
+        if topic in self.types:
             return
         self.types[topic] = msgtype
-        self.connections[topic] = self.writer.add_connection(topic, msgtype,
-                                                             typestore=self.store)
-        self.counts[topic] = 0
+        self.stamped[topic] = stamped(self.store, msgtype)
+        self.messages[topic] = 0
         if topic == '/parameter_events':
             qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        elif topic == T.bag_topic(T.ACTIVE_LAW):
+        elif topic == self.law_topic:
             qos = LATCHED_QOS
-        elif topic == '/clock':
+        elif topic == self.clock_topic:
             qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE)
         else:
             qos = LOOP_QOS
+        self.qos[topic] = qos
 
         def write(data, topic=topic):
             if self.writer is None:
                 return
-            self.writer.write(self.connections[topic], time.time_ns(), data)
-            self.counts[topic] += 1
+            stamp = self.bag_time(topic, data)
+            conn = self.connections.get(topic) or self.connect(topic)
+            if self.file_start is None:
+                self.file_start = stamp
+            elif ((self.max_bytes and self.written >= self.max_bytes)
+                  or (self.max_seconds and stamp - self.file_start >= self.max_seconds * 1e9)):
+                self.writer.split()
+                self.file_start, self.written = stamp, 0
+            self.writer.write(conn, stamp, data)
+            self.messages[topic] += 1
             self.written += len(data)
-            if ((self.max_bytes and self.written >= self.max_bytes)
-                    or (self.max_seconds and time.monotonic() - self.opened >= self.max_seconds)):
-                self.split()
 
         self.create_subscription(message_class(msgtype), topic, write, qos, raw=True)
 
-    def split(self):
-        """Close this bag and go on in ``<path>_<n>`` (each part a complete bag)."""
-        self.writer.close()
-        self.part += 1
-        path = f'{self.path}_{self.part}'
-        self.bags.append(path)
-        self.writer = open_writer(path, self.storage)
-        self.connections = {t: self.writer.add_connection(t, ty, typestore=self.store)
-                            for t, ty in self.types.items()}
-        self.opened, self.written = time.monotonic(), 0
+    def connect(self, topic):
+        """Add the bag connection of ``topic`` with the QoS its publishers offer."""
+        offers = [bag_qos(info.qos_profile) for info in self.get_publishers_info_by_topic(topic)]
+        self.connections[topic] = self.writer.add_connection(
+            topic, self.types[topic], typestore=self.store,
+            offered_qos_profiles=offers or [bag_qos(self.qos[topic])])
+        return self.connections[topic]
+
+    def bag_time(self, topic, data):
+        """Bag time of a message [ns] (see the module docstring), non-decreasing per topic."""
+        if not self.sim_time:
+            stamp = time.time_ns()
+        else:
+            stamp = self.get_clock().now().nanoseconds
+            if self.stamped[topic] and len(data) >= 12 and data[1] in _STAMP:
+                sec, nsec = _STAMP[data[1]].unpack_from(data, 4)
+                header = sec * 10**9 + nsec
+                if abs(header - stamp) <= STAMP_TRUST_NS:
+                    stamp = header
+        stamp = max(stamp, self.last.get(topic, 0))
+        self.last[topic] = stamp
+        return stamp
 
     def flush(self):
         """Push completed mcap chunks to disk, so a kill -9 loses at most the open chunk."""
@@ -144,7 +222,7 @@ class RecorderNode(AmbNode):
     def discover(self):
         """Subscribe to topics that appeared (``'*'``) or whose type is now known."""
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.connections or not types:
+            if topic in self.types or not types:
                 continue
             if self.every or topic in self.pending:
                 if types[0] in self.store.types:
@@ -152,17 +230,21 @@ class RecorderNode(AmbNode):
                     self.pending.discard(topic)
 
     def status(self):
-        total = sum(self.counts.values())
+        total = sum(self.messages.values())
         return 0, 'recording', {'path': self.path, 'messages': total,
-                                'topics': len(self.connections)}
+                                'topics': len(self.types)}
 
     def close(self):
         """Finalize the bag (metadata written); called on shutdown."""
         if self.writer is not None:
+            for topic in self.types:
+                if topic not in self.connections:
+                    self.connect(topic)
+            files = len(self.writer.files) + 1
             self.writer.close()
             self.writer = None
-            print(f'recorder: bag {", ".join(self.bags)} closed '
-                  f'({sum(self.counts.values())} messages)', flush=True)
+            print(f'recorder: bag {self.path} closed ({sum(self.messages.values())} messages'
+                  f'{f", {files} files" if files > 1 else ""})', flush=True)
 
 
 def main(args=None):

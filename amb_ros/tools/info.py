@@ -3,7 +3,9 @@
 
 Read from the bag's ``metadata.yaml`` (as ``ros2 bag info`` does): files, size, storage,
 distribution, duration, start and end, message count, and per topic its type, count and
-serialization format; then the custom data, the ``amb_ros.*`` entries decoded from JSON.
+serialization format; then the custom data, the ``amb_ros.*`` entries decoded from JSON. A
+split bag (one folder, several storage files) is one bag: its files are listed, their sizes
+summed, and ``--json`` gives each file's start, duration and message count (``file_info``).
 """
 
 import json
@@ -45,8 +47,9 @@ def bag_info(path):
     dict
         ``files``, ``size_bytes``, ``storage``, ``ros_distro``, ``duration_s``,
         ``start_ns``, ``end_ns``, ``messages``, ``compression``, ``topics`` (list of
-        ``{name, type, count, serialization_format}``) and ``custom`` (the custom data, the
-        ``amb_ros.`` prefix dropped and JSON decoded).
+        ``{name, type, count, serialization_format}``), ``file_info`` (list of ``{path,
+        start_ns, duration_s, messages}`` per storage file, from the metadata's ``files``) and
+        ``custom`` (the custom data, the ``amb_ros.`` prefix dropped and JSON decoded).
 
     Raises
     ------
@@ -70,7 +73,15 @@ def bag_info(path):
         topics.append({'name': meta.get('name'), 'type': meta.get('type'),
                        'count': int(entry.get('message_count', 0)),
                        'serialization_format': meta.get('serialization_format', '')})
-    return {'bag': str(path), 'files': files, 'size_bytes': size, 'storage': storage,
+    file_info = []
+    for entry in info.get('files') or []:
+        first = (entry.get('starting_time') or {}).get('nanoseconds_since_epoch', 0)
+        length = (entry.get('duration') or {}).get('nanoseconds', 0)
+        file_info.append({'path': entry.get('path'), 'start_ns': int(first),
+                          'duration_s': int(length) * 1e-9,
+                          'messages': int(entry.get('message_count', 0))})
+    return {'bag': str(path), 'files': files, 'file_info': file_info, 'size_bytes': size,
+            'storage': storage,
             'ros_distro': info.get('ros_distro', ''), 'duration_s': duration * 1e-9,
             'start_ns': start, 'end_ns': start + duration,
             'messages': int(info.get('message_count', 0)),

@@ -18,8 +18,11 @@ The messages go into the storage of an open rosbags ``Writer`` without a call pe
 * sqlite3: one ``executemany`` inserts every message in the same order.
 
 The Writer's message counts and time range are updated, so ``Writer.close`` writes the usual
-metadata.yaml. This relies on the storage internals of rosbags 0.11 (checked by
-``supported``); anything else is written message by message by the caller.
+metadata.yaml. The schema and channel records are the Writer's (``writer.BagWriter``: each
+channel with its ``offered_qos_profiles`` and ``topic_type_hash``, the ``RIHS01_`` hash of
+its type), written before the messages. This relies on the storage internals of rosbags 0.11
+(checked by ``supported``: its mcap and sqlite3 storages or their subclasses); anything else
+is written message by message by the caller.
 """
 
 import tempfile
@@ -301,9 +304,9 @@ def supported(writer):
     storage = writer.storage
     if storage is None or writer.compression_mode != CompressionMode.NONE:
         return False
-    if type(storage) is Sqlite3Writer:
+    if isinstance(storage, Sqlite3Writer):
         return hasattr(storage, 'cursor')
-    if type(storage) is McapWriter:
+    if isinstance(storage, McapWriter):
         chunk = getattr(storage, 'chunk', None)
         return (all(hasattr(storage, a) for a in ('bio', 'chunks', 'channel_stats',
                                                   'message_start_time', 'message_end_time'))

@@ -3,7 +3,15 @@ Read a rosbag2 bag (mcap or sqlite3, ours or any other tool's) into a ``Recordin
 
 JointState topics are decoded with the fast CDR decoder; other types through the Jazzy type
 store. Every failure becomes a ``BagError`` with one line that names the problem; topics that
-cannot be decoded are skipped and listed, the rest is still read.
+cannot be decoded are skipped and listed, the rest is still read. A split bag (several storage
+files in one folder, listed in its metadata.yaml) reads as one.
+
+A bag recorded in a namespace (``recorder`` under ``-r __ns:=/rig1`` records
+``/rig1/sensors``, ``/rig1/voltage``, ...) has its loop topics found as well: when the bag has
+no ``/sensors`` but one namespace holds loop topics, that namespace prefix is taken off every
+topic under it (``/rig1/sensors`` is read as ``/sensors``, ``/rig1/clock`` as ``/clock``) and
+named in ``custom['namespace']``; ``/diagnostics`` and ``/parameter_events`` stay as they are.
+With several such namespaces (one bag of several rigs) ``namespace`` picks one.
 """
 
 import json
@@ -58,7 +66,44 @@ def bag_folder(path):
     return path
 
 
-def read_bag(path, topics=None):
+#: Loop topics that mark a namespace as a rig's (relative names).
+_ANCHORS = (T.SENSORS, T.VOLTAGE, T.FLUX, T.TRUTH_ROTOR)
+
+
+def loop_namespaces(topics):
+    """
+    Namespaces of the loop topics in a list of bag topic names.
+
+    Returns
+    -------
+    list of str
+        ``''`` when ``/sensors`` (or another anchor loop topic) is at the root, then each
+        ``/<ns>`` that holds ``/<ns>/sensors`` (or another anchor), sorted.
+
+    """
+    found = set()
+    for topic in topics:
+        for name in _ANCHORS:
+            if topic.endswith('/' + name):
+                found.add(topic[:-len(name) - 1])
+    return sorted(found)
+
+
+def strip_namespace(raw, types, namespace):
+    """Take ``namespace`` off the topics under it (not where the stripped name exists)."""
+    prefix = namespace.rstrip('/') + '/'
+    out_raw, out_types = {}, {}
+    for topic, messages in raw.items():
+        name = topic
+        if topic.startswith(prefix):
+            name = '/' + topic[len(prefix):]
+            if name in raw:
+                name = topic
+        out_raw[name], out_types[name] = messages, types[topic]
+    return out_raw, out_types
+
+
+def read_bag(path, topics=None, namespace=None):
     """
     Read a bag.
 
@@ -67,19 +112,23 @@ def read_bag(path, topics=None):
     path : str or Path
         Bag folder.
     topics : iterable of str, optional
-        Topics to read (default: all).
+        Topics to read (default: all), without the namespace of a namespaced bag.
+    namespace : str, optional
+        The rig's namespace to read in a bag of several (``/rig1``); by default the one
+        namespace of the loop topics, if there is one and ``/sensors`` is not at the root.
 
     Returns
     -------
     Recording
         ``path``, ``joints``, ``wrenches``, ``strings``, ``counts``, ``custom`` (the
-        ``amb_ros.*`` custom data), ``skipped`` and ``storage``; no per-sample flags.
+        ``amb_ros.*`` custom data, plus ``namespace`` when one was taken off), ``skipped``
+        and ``storage``; no per-sample flags.
 
     Raises
     ------
     BagError
-        Missing path, not a bag, unknown storage, corrupt file, or a requested topic that is
-        not in the bag.
+        Missing path, not a bag, unknown storage, corrupt file, a requested topic or
+        namespace that is not in the bag.
 
     """
     path = bag_folder(path)
@@ -94,6 +143,17 @@ def read_bag(path, topics=None):
     except Exception as err:  # rosbags raises several types for damaged files
         raise BagError(f'{path}: cannot read the bag ({type(err).__name__}: '
                        f'{str(err).splitlines()[0] if str(err) else "corrupt"})') from None
+    spaces = loop_namespaces(raw)
+    if namespace is not None:
+        namespace = '/' + namespace.strip('/') if namespace.strip('/') else ''
+        if namespace not in spaces:
+            raise BagError(f'{path}: no loop topics in namespace {namespace or "/"} '
+                           f'(found: {", ".join(s or "/" for s in spaces) or "none"})')
+    elif len(spaces) == 1:
+        namespace = spaces[0]
+    if namespace:
+        raw, types = strip_namespace(raw, types, namespace)
+        data.custom['namespace'] = namespace
     if wanted is not None:
         missing = wanted - set(raw)
         if missing:

@@ -1,12 +1,15 @@
 """
 Recover an mcap bag whose recorder was killed (``kill -9``): no footer, no metadata.yaml.
 
-rosbags' mcap writer collects messages in chunks of 1 MiB and writes each chunk whole, with the
-schemas and channels in the first one. After a kill the file holds the header and every chunk
-completed so far; this module reads those records in order until the file ends (a torn chunk
-is dropped) and writes them into a complete bag. So a killed mcap recording loses at most its
-last 1 MiB. (rosbags' sqlite3 writer commits only at close: a killed sqlite3 recording loses
-everything; use mcap for long runs.)
+rosbags' mcap writer collects messages in chunks of 1 MiB and writes each chunk whole, with
+the schemas and channels in the chunk open when they were added. After a kill the file holds
+the header and every chunk completed so far; this module reads those records in order until
+the file ends (a torn chunk is dropped) and writes them into a complete bag. So a killed mcap
+recording loses at most its last 1 MiB. A split recording (``<bag>_0.mcap``,
+``<bag>_1.mcap``, ...: the files before the last one complete) is recovered file after file
+into one bag; each topic keeps its recorded ``offered_qos_profiles``. (rosbags' sqlite3
+writer commits only at close: a killed sqlite3 recording loses everything; use mcap for long
+runs.)
 """
 
 import struct
@@ -61,9 +64,17 @@ def _records(data, start, end):
         pos = body + length
 
 
-def read_mcap_records(path):
+def read_mcap_records(path, channel_metadata=None):
     """
     Read the schemas, channels and messages of a (possibly truncated) rosbags mcap file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The mcap file.
+    channel_metadata : dict, optional
+        Filled with channel id -> the channel's metadata (``offered_qos_profiles``,
+        ``topic_type_hash``: str to str).
 
     Returns
     -------
@@ -100,19 +111,32 @@ def read_mcap_records(path):
                 body = _Buffer(view[lo:hi])
                 cid, sid = body.u16(), body.u16()
                 channels[cid] = (body.string(), schemas.get(sid, ''))
+                if channel_metadata is not None:
+                    body.string()  # message encoding
+                    entries = _Buffer(body.take(body.u32()))
+                    channel_metadata[cid] = {}
+                    while not entries.done():
+                        key = entries.string()
+                        channel_metadata[cid][key] = entries.string()
 
     visit(len(MAGIC), len(data))
     return channels, messages
 
 
+def _index(path):
+    """Order of a storage file in its bag: the ``_<n>`` of ``<bag>_<n>.mcap`` (else -1)."""
+    tail = path.stem.rpartition('_')[2]
+    return (int(tail) if tail.isdigit() else -1, path.name)
+
+
 def recover(bag, out=None):
     """
-    Rebuild a complete bag from the mcap file of a killed recording.
+    Rebuild a complete bag from the mcap file(s) of a killed recording.
 
     Parameters
     ----------
     bag : str or Path
-        The bag folder (with its ``.mcap`` file and no metadata).
+        The bag folder (with its ``.mcap`` files and no metadata).
     out : str or Path, optional
         New bag folder (default ``<bag>_recovered``).
 
@@ -124,20 +148,36 @@ def recover(bag, out=None):
         Messages recovered.
 
     """
+    from rosbags.rosbag2.metadata import parse_qos
     bag = Path(bag)
-    files = sorted(bag.glob('*.mcap'))
+    files = sorted(bag.glob('*.mcap'), key=_index)
     if not files:
         raise ValueError(f'{bag}: no mcap file to recover')
-    channels, messages = read_mcap_records(files[0])
     out = Path(out) if out else bag.parent / f'{bag.name}_recovered'
     store = typestore()
     writer = open_writer(out)
+    count = 0
     try:
-        conns = {cid: writer.add_connection(topic, msgtype, typestore=store)
-                 for cid, (topic, msgtype) in channels.items() if msgtype in store.types}
-        for cid, stamp, payload in messages:
-            if cid in conns:
-                writer.write(conns[cid], stamp, payload)
+        conns = {}  # (topic, type) -> connection of the new bag
+        for path in files:
+            meta = {}
+            channels, messages = read_mcap_records(path, meta)
+            ours = {}
+            for cid, (topic, msgtype) in channels.items():
+                if msgtype not in store.types:
+                    continue
+                if (topic, msgtype) not in conns:
+                    try:
+                        qos = parse_qos(meta.get(cid, {}).get('offered_qos_profiles', ''))
+                    except Exception:  # noqa: B902 - a damaged QoS text: record none
+                        qos = []
+                    conns[topic, msgtype] = writer.add_connection(
+                        topic, msgtype, typestore=store, offered_qos_profiles=qos)
+                ours[cid] = conns[topic, msgtype]
+            for cid, stamp, payload in messages:
+                if cid in ours:
+                    writer.write(ours[cid], stamp, payload)
+                    count += 1
     finally:
         writer.close()
-    return out, len(messages)
+    return out, count

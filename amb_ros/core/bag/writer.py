@@ -2,20 +2,37 @@
 Write a ``Recording`` into a rosbag2 bag (mcap or sqlite3) with the loop's topics.
 
 Every message carries the sample stamp; the bag time of a message is its sample time, so a bag
-of ``amb sim`` replays with the loop's timing. The run's custom data (model, scenario, rate,
-supply limit) goes into the bag's custom data for ``amb analyze``. The topics with a message
-at every sample are encoded as arrays and written in bulk (``bulk``); the bag is the same as
-written message by message.
+of ``amb sim`` replays with the loop's timing. The timeline is the rig's: the first sample is
+at 0 ns, as in a lockstep ``amb run`` (whose plant stamps sample k with ``k * dt`` and whose
+recorder, on sim time, takes the header stamps as bag times), so the bags of both line up
+sample for sample. The run's custom data (model, scenario, rate, supply limit) goes into the
+bag's custom data for ``amb analyze``. The topics with a message at every sample are encoded as
+arrays and written in bulk (``bulk``); the bag is the same as written message by message.
+
+``BagWriter`` is rosbags' Writer with the conventions of rosbag2 Jazzy: ``ros_distro: jazzy``
+in metadata.yaml (and in the sqlite3 schema table), the storage files named
+``<bag>/<bag>_0.mcap``, ``<bag>_1.mcap``, ... (``split`` closes one and goes on in the next,
+one metadata.yaml listing every file with its start, duration and message count), the mcap
+channels carrying ``offered_qos_profiles`` and ``topic_type_hash`` (the ``RIHS01_`` hash of
+the type) as the rosbag2 mcap plugin writes them.
 """
 
 import json
 from bisect import bisect_right
 from dataclasses import dataclass
+from io import BytesIO, StringIO
 from pathlib import Path
 
 import numpy as np
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.interfaces import (ConnectionExtRosbag2, Qos, QosDurability, QosHistory,
+                                QosLiveliness, QosReliability, QosTime)
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.rosbag2.enums import CompressionMode
+from rosbags.rosbag2.metadata import dump_qos_v9
+from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel, write_string
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
+from ruamel.yaml import YAML
 
 from . import topics as T
 from .cdr import JointStateCodec, WrenchStampedCodec
@@ -29,9 +46,212 @@ def typestore():
     return get_typestore(Stores.ROS2_JAZZY)
 
 
+ROS_DISTRO = 'jazzy'
+#: ``Time`` of an infinite QoS duration as rosbag2 writes it (RMW_DURATION_INFINITE).
+INFINITE = QosTime(sec=9223372036, nsec=854775807)
+
+
+def offered_qos(depth, reliable=True, transient_local=False):
+    """
+    Build a QoS profile (KEEP_LAST) as rosbags writes it into ``offered_qos_profiles``.
+
+    Parameters
+    ----------
+    depth : int
+        History depth [messages].
+    reliable : bool
+        RELIABLE (else BEST_EFFORT).
+    transient_local : bool
+        TRANSIENT_LOCAL (latched; else VOLATILE).
+
+    Returns
+    -------
+    rosbags.interfaces.Qos
+
+    """
+    return Qos(history=QosHistory.KEEP_LAST, depth=int(depth),
+               reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+               durability=(QosDurability.TRANSIENT_LOCAL if transient_local
+                           else QosDurability.VOLATILE),
+               deadline=INFINITE, lifespan=INFINITE, liveliness=QosLiveliness.AUTOMATIC,
+               liveliness_lease_duration=INFINITE, avoid_ros_namespace_conventions=False)
+
+
+#: What the nodes offer (``nodes.common``: LOOP_QOS, LATCHED_QOS, the diagnostics' depth 10),
+#: written into the ``amb sim`` bag so that ``player`` publishes each topic as the network did.
+LOOP_OFFER = offered_qos(1000)
+LATCHED_OFFER = offered_qos(1, transient_local=True)
+DIAGNOSTICS_OFFER = offered_qos(10)
+
+
+class _Stem:
+    """Folder and file stem, as a storage plugin builds its file name: ``path / path.name``."""
+
+    def __init__(self, folder, name):
+        self.folder, self.name = Path(folder), name
+
+    def __truediv__(self, other):
+        return self.folder / other
+
+
+class _McapStorage(McapWriter):
+    """rosbags' mcap storage whose channels also carry ``topic_type_hash`` (as rosbag2's)."""
+
+    def __init__(self, path, compression):
+        super().__init__(path, compression)
+        self.qos_texts = {}
+
+    def add_connection(self, connection, offered_qos_profiles):
+        """Add the channel: ``offered_qos_profiles`` and ``topic_type_hash`` metadata."""
+        self.qos_texts[connection.id] = offered_qos_profiles
+        metadata = BytesIO()
+        for key, value in (('offered_qos_profiles', offered_qos_profiles),
+                           ('topic_type_hash', connection.digest or '')):
+            write_string(metadata, key)
+            write_string(metadata, value)
+        self.channels.append(Channel(connection.id, connection.msgtype, connection.topic,
+                                     connection.ext.serialization_format,
+                                     metadata.getvalue()))
+        self.channel_stats[connection.id] = 0
+        write_channel(self.chunk.bio, self.channels[-1], self.schemas)
+
+    def file_stats(self):
+        """``(messages, first, last bag time [ns])`` of this file."""
+        return (sum(self.channel_stats.values()), self.message_start_time,
+                self.message_end_time)
+
+
+class _Sqlite3Storage(Sqlite3Writer):
+    """rosbags' sqlite3 storage with ``ros_distro`` jazzy in its schema table."""
+
+    def __init__(self, path, compression):
+        super().__init__(path, compression)
+        self.cursor.execute('UPDATE schema SET ros_distro = ?', (ROS_DISTRO,))
+        self.qos_texts = {}
+
+    def add_connection(self, connection, offered_qos_profiles):
+        """Add the topic row (and remember its QoS text for the next file of a split)."""
+        self.qos_texts[connection.id] = offered_qos_profiles
+        super().add_connection(connection, offered_qos_profiles)
+
+    def file_stats(self):
+        """``(messages, first, last bag time [ns])`` of this file."""
+        count, first, last = self.cursor.execute(
+            'SELECT COUNT(*), MIN(timestamp), MAX(timestamp) FROM messages').fetchone()
+        return (count, 2**63 - 1, 0) if not count else (count, first, last)
+
+
+def _yaml_text(data):
+    yaml = YAML(typ='safe')
+    yaml.default_flow_style = False
+    stream = StringIO()
+    yaml.dump(data, stream)
+    return stream.getvalue()
+
+
+class BagWriter(Writer):
+    """
+    rosbags' Writer (metadata version 9) with rosbag2 Jazzy's file layout and metadata.
+
+    The storage files are ``<bag>/<bag>_<n>.<mcap|db3>``; ``split`` closes the present one
+    (complete, with its summary) and opens the next with every connection. ``close`` writes
+    one metadata.yaml: ``relative_file_paths`` and ``files`` (path, starting time, duration,
+    message count per file), the per-topic counts of the whole bag, ``ros_distro: jazzy``.
+    No compression (``set_compression`` is refused at open).
+
+    Parameters
+    ----------
+    path : str or Path
+        New bag folder.
+    storage : str
+        ``mcap`` or ``sqlite3``.
+
+    """
+
+    STORAGE_PLUGINS = {StoragePlugin.MCAP: _McapStorage, StoragePlugin.SQLITE3: _Sqlite3Storage}
+
+    def __init__(self, path, storage='mcap'):
+        super().__init__(path, version=BAG_VERSION, storage_plugin=STORAGES[storage])
+        self.files = []          # metadata entries of the closed files
+        self.file_counts = {}    # per connection: messages in the files closed so far
+
+    def open(self):
+        """Create the bag folder and its first storage file ``<bag>_0``."""
+        if self.compression_mode != CompressionMode.NONE:
+            raise WriterError('BagWriter writes uncompressed bags only')
+        try:
+            self.path.mkdir(mode=0o755, parents=True)
+        except FileExistsError:
+            raise WriterError(f'{self.path} exists already, not overwriting.') from None
+        self._open_file()
+
+    def _open_file(self):
+        stem = _Stem(self.path, f'{self.path.name}_{len(self.files)}')
+        self.storage = self.STORAGE_PLUGINS[self.storage_plugin](stem, self.compression_mode)
+
+    @property
+    def file_path(self):
+        """Return the storage file being written (Path)."""
+        return self.storage.path
+
+    def split(self):
+        """Close the present storage file and go on in the next one, same connections."""
+        texts = self.storage.qos_texts
+        self._close_file()
+        self._open_file()
+        types = set()
+        for conn in self.connections:
+            if conn.msgtype not in types:
+                self.storage.add_msgtype(conn)
+                types.add(conn.msgtype)
+            self.storage.add_connection(conn, texts[conn.id])
+
+    def _close_file(self):
+        count, first, last = self.storage.file_stats()
+        self.files.append({'path': self.storage.path.name,
+                           'starting_time': {'nanoseconds_since_epoch': first},
+                           'duration': {'nanoseconds': max(0, last - first)},
+                           'message_count': count})
+        info = self.metadata()['rosbag2_bagfile_information']
+        self.storage.close(self.version, _yaml_text(info).strip())
+        self.storage = None
+
+    def metadata(self):
+        """Return the metadata.yaml content of the files closed so far (dict)."""
+        start = self.min_timestamp
+        return {'rosbag2_bagfile_information': {
+            'version': self.version,
+            'storage_identifier': self.storage_plugin.name.lower(),
+            'relative_file_paths': [f['path'] for f in self.files],
+            'duration': {'nanoseconds': max(0, self.max_timestamp - start)},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': sum(self.counts.values()),
+            'topics_with_message_count': [
+                {'topic_metadata': {
+                    'name': c.topic, 'type': c.msgtype,
+                    'serialization_format': c.ext.serialization_format,
+                    'offered_qos_profiles': dump_qos_v9(c.ext.offered_qos_profiles),
+                    'type_description_hash': c.digest},
+                 'message_count': self.counts[c.id]}
+                for c in self.connections if isinstance(c.ext, ConnectionExtRosbag2)],
+            'compression_format': '',
+            'compression_mode': '',
+            'files': list(self.files),
+            'custom_data': self.custom_data or None,
+            'ros_distro': ROS_DISTRO}}
+
+    def close(self):
+        """Close the last storage file and write metadata.yaml."""
+        assert self.storage
+        self._close_file()
+        tmp = self.metapath.with_suffix('.yaml.tmp')
+        tmp.write_text(_yaml_text(self.metadata()), 'utf8')
+        tmp.replace(self.metapath)
+
+
 def open_writer(path, storage='mcap'):
     """
-    Open a rosbags Writer on a new bag folder.
+    Open a ``BagWriter`` on a new bag folder.
 
     Raises
     ------
@@ -45,7 +265,7 @@ def open_writer(path, storage='mcap'):
     if path.exists():
         raise ValueError(f'bag {path} already exists')
     path.parent.mkdir(parents=True, exist_ok=True)
-    writer = Writer(path, version=BAG_VERSION, storage_plugin=STORAGES[storage])
+    writer = BagWriter(path, storage)
     writer.open()
     return writer
 
@@ -281,10 +501,13 @@ def write_recording(rec, path, storage='mcap', metadata=None, bulk=True):
     plan = _Plan(rec)
     writer = open_writer(path, storage)
     try:
-        conns = {t.name: writer.add_connection(t.name, t.msgtype, typestore=store)
+        conns = {t.name: writer.add_connection(t.name, t.msgtype, typestore=store,
+                                               offered_qos_profiles=[LOOP_OFFER])
                  for t in plan.topics}
-        for topic, msgtype in ((T.ACTIVE_LAW, T.STRING), ('/diagnostics', T.DIAGNOSTICS)):
-            conns[topic] = writer.add_connection(T.bag_topic(topic), msgtype, typestore=store)
+        for topic, msgtype, offer in ((T.ACTIVE_LAW, T.STRING, LATCHED_OFFER),
+                                      ('/diagnostics', T.DIAGNOSTICS, DIAGNOSTICS_OFFER)):
+            conns[topic] = writer.add_connection(T.bag_topic(topic), msgtype, typestore=store,
+                                                 offered_qos_profiles=[offer])
         if bulk and B.supported(writer):
             _write_bulk(writer, store, plan, conns)
         else:
