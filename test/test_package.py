@@ -61,6 +61,56 @@ def test_every_ros_package_the_launch_file_imports_is_an_exec_depend():
     assert ros <= deps, ros - deps
 
 
+#: rosdep key of every third-party module the package imports (ROS packages: their own name)
+ROSDEP = {'numpy': 'python3-numpy', 'numba': 'python3-numba', 'scipy': 'python3-scipy',
+          'yaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib',
+          'rosbags': 'python3-rosbags-pip', 'ruamel': 'python3-ruamel.yaml'}
+
+
+def test_every_module_the_package_imports_at_runtime_is_an_exec_depend():
+    imported = set()
+    for path in (ROOT / 'amb_ros').rglob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                imported.add(node.module.split('.')[0])
+            elif isinstance(node, ast.Import):
+                imported |= {alias.name.split('.')[0] for alias in node.names}
+    third = imported - set(sys.stdlib_module_names) - {'amb_ros'}
+    deps = {e.text for e in ET.parse(ROOT / 'package.xml').getroot().findall('exec_depend')}
+    missing = sorted(ROSDEP.get(m, m) for m in third if ROSDEP.get(m, m) not in deps)
+    assert not missing, missing
+
+
+def test_an_install_puts_amb_and_the_nodes_where_ros2_run_looks(tmp_path):
+    """What colcon's ament_python build runs: ``setup.py install`` into a prefix."""
+    src = tmp_path / 'src'
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
+        '.venv', '.git', 'build', 'install', 'log', 'runs', '__pycache__', '*.egg-info', 'test'))
+    prefix = tmp_path / 'install'
+    out = subprocess.run([sys.executable, 'setup.py', '-q', 'build', '--build-base',
+                          str(tmp_path / 'build'), 'egg_info', '--egg-base', str(tmp_path),
+                          'install', '--prefix', str(prefix),
+                          '--single-version-externally-managed', '--record',
+                          str(tmp_path / 'installed.txt')],
+                         cwd=src, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    lib = prefix / 'lib' / 'amb_ros'
+    assert EXECUTABLES | {'amb'} <= {p.name for p in lib.iterdir()}
+    assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'amb_ros').exists()
+    share = prefix / 'share' / 'amb_ros'
+    assert (share / 'package.xml').is_file() and (share / 'launch' / 'amb.launch.py').is_file()
+    assert (share / 'config' / 'scenarios' / 'beam_pid.yaml').is_file()
+    site = next((prefix / 'lib').glob('python3*/site-packages'))
+    run = subprocess.run([sys.executable, str(lib / 'amb'), 'scenarios'], capture_output=True,
+                         text=True, env=dict(os.environ, PYTHONPATH=str(site),
+                                             AMB_SCENARIO_DIR=''), cwd=tmp_path, timeout=120)
+    assert run.returncode == 0 and 'beam_pid' in run.stdout, run.stderr
+    where = subprocess.run([sys.executable, '-c', 'import amb_ros; print(amb_ros.__file__)'],
+                           capture_output=True, text=True, cwd=tmp_path, timeout=60,
+                           env=dict(os.environ, PYTHONPATH=str(site)))
+    assert where.stdout.startswith(str(site)), where  # the installed copy ran, not the tree
+
+
 @pytest.mark.skipif(shutil.which('colcon') is None, reason="Debian's colcon is not installed")
 def test_colcon_builds_an_install_space_ros2_run_can_use(tmp_path):
     src = tmp_path / 'src'

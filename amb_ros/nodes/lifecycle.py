@@ -1,5 +1,6 @@
 """How a node executable runs: the executor, signals, the Jazzy ``main()`` idiom, clean exit."""
 
+import contextlib
 import os
 import signal
 import sys
@@ -11,7 +12,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ..core.params import ParameterError
-from .parameters import check_overrides, check_params_files
+from .parameters import check_overrides, check_params_files, start_error
 
 
 def make_executor():
@@ -67,12 +68,28 @@ def orphan_cleanup():
         Path(path).unlink(missing_ok=True)
 
 
+def _build(factory, partial):
+    """
+    Call ``factory``; a node class is built in two steps, so ``partial`` holds it meanwhile.
+
+    A node whose ``__init__`` refuses a parameter is then at hand: its parameter names word the
+    error line, and it is destroyed (its publishers and services) before rclpy shuts down.
+    """
+    if not isinstance(factory, type):
+        return factory()
+    node = factory.__new__(factory)
+    partial.append(node)
+    node.__init__()
+    return node
+
+
 def run_node(factory, args=None, kernels=False):
     """
     Spin a node with the Jazzy ``main()`` idiom and a finite timeout (EventsExecutor trap).
 
     SIGINT and SIGTERM end it cleanly with exit 0 (``StopSignals``); a bad params file or
-    parameter prints one line and exits 2.
+    parameter prints one line on stderr, ``<executable>: error: parameter <name>: <reason>``,
+    and exits 2.
 
     Parameters
     ----------
@@ -92,6 +109,7 @@ def run_node(factory, args=None, kernels=False):
     stop = StopSignals()
     name = Path(sys.argv[0]).stem or factory.__module__.rsplit('.', 1)[-1]  # plant, ...
     node = None
+    partial = []  # the node being built, to name a refused parameter and to destroy it
     code = 0
     started = False
     try:
@@ -105,8 +123,8 @@ def run_node(factory, args=None, kernels=False):
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         started = True
         if not stop:
-            node = factory()
-            check_overrides(node)
+            node = _build(factory, partial)
+            check_overrides(node, args)
         if node is not None and not stop:
             executor = make_executor()
             executor.add_node(node)
@@ -118,7 +136,8 @@ def run_node(factory, args=None, kernels=False):
         stop.deferred = True
     except (ParameterError, ParameterException, ValueError) as err:  # bad input: one line
         stop.deferred = True
-        print(f'{name}: error: {err}', file=sys.stderr, flush=True)
+        built = node if node is not None else (partial[0] if partial else None)
+        print(f'{name}: error: {start_error(err, built)}', file=sys.stderr, flush=True)
         code = 2
     except RuntimeError as err:  # rcl refused the command line (e.g. a params file)
         stop.deferred = True
@@ -132,6 +151,9 @@ def run_node(factory, args=None, kernels=False):
         if node is not None:
             node.close()
             node.destroy_node()
+        elif partial:  # its __init__ raised: nothing of its own to close
+            with contextlib.suppress(AttributeError):  # rclpy's Node.__init__ itself failed
+                partial[0].destroy_node()
         rclpy.try_shutdown()
         orphan_cleanup()
     if kernels:

@@ -1,10 +1,15 @@
 """
 ROS parameters of the nodes: declared from the core's dataclasses, validated, staged.
 
-Start values are checked before the node runs (one line, exit 2); a runtime set is prepared
-and refused with the reason, or committed by the core at its next sample.
+Start values are checked before the node runs: one line ``<node>: error: parameter <name>:
+<reason>`` and exit 2 (``start_error``). A runtime set is prepared and refused with the reason
+(logged at warn, throttled), or committed by the core at its next sample (logged at info). An
+integer given for a double parameter is taken as that double, at start-up (``coerce_overrides``)
+and at runtime (``int_for_double``), as ``ros2 param set`` users and ``amb sim`` expect.
 """
 
+import difflib
+import re
 import sys
 from pathlib import Path
 
@@ -15,7 +20,23 @@ from rclpy.parameter import Parameter
 
 from ..core.params import TIMINGS, ParameterError, lookup
 from ..core.plants import PLANTS, make_plant
-from ..core.scenario import NODE_PARAMS, SHARED, RosParams, parse_params_file
+from ..core.scenario import (NODE_PARAMS, SHARED, RosParams, parse_params_file,
+                             section_matches)
+
+#: Longest text of a refused runtime value in a log line (it may come from anyone on the domain).
+VALUE_CHARS = 160
+
+
+def named(name, reason):
+    """Return a ParameterError that names its parameter: ``parameter <name>: <reason>``."""
+    return ParameterError(f'parameter {name}: {reason}')
+
+
+def _named_from(err, names, prefix=''):
+    """Re-raise a core ParameterError (``field: reason``) under the full parameter name."""
+    return ParameterError(parameter_message(str(err), [prefix + n for n in names],
+                                            prefix=prefix))
+
 
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
@@ -95,6 +116,10 @@ def declare_params(node, cls, prefix='', read_only=False, writable=()):
         value = list(default) if isinstance(default, tuple) else default
         param = node.declare_parameter(prefix + name, value, desc)
         values[name] = list(param.value) if isinstance(default, tuple) else param.value
+    try:
+        cls.from_dict(values)
+    except ParameterError as err:  # the core says 'omega: ...'; the node says 'pid.omega'
+        raise _named_from(err, values, prefix) from None
     return values
 
 
@@ -115,13 +140,13 @@ def declare_structural(node, with_timing=True, clock_source=False):
         timing = node.declare_parameter('timing', 'lockstep', ParameterDescriptor(
             description='timing mode (realtime or lockstep)', read_only=True)).value
         if timing not in TIMINGS:
-            raise ParameterError(f'timing {timing!r} is not one of {", ".join(TIMINGS)}')
+            raise named('timing', f'{timing!r} is not one of {", ".join(TIMINGS)}')
         if timing == 'realtime' and node.get_parameter('use_sim_time').value:
-            raise ParameterError('use_sim_time:=true needs the /clock of a lockstep plant; a '
-                                 'realtime node runs on wall time')
+            raise named('use_sim_time', 'true needs the /clock of a lockstep plant; a realtime '
+                        'node runs on wall time')
         if clock_source and node.get_parameter('use_sim_time').value:
-            raise ParameterError('parameter use_sim_time: the lockstep plant publishes /clock '
-                                 'itself and cannot follow it; leave use_sim_time false')
+            raise named('use_sim_time', 'the lockstep plant publishes /clock itself and cannot '
+                        'follow it; leave use_sim_time false')
     return model, float(rate), timing
 
 
@@ -144,9 +169,16 @@ def declare_rig(node, model, options=None):
         The node's model of the rig.
 
     """
-    cls = lookup(PLANTS, model, 'plant model')
+    try:
+        cls = lookup(PLANTS, model, 'plant model')
+    except ParameterError as err:
+        raise named('model', err) from None
     rig = declare_params(node, cls.Rig, 'rig.', read_only=True, writable=('rotor_speed',))
-    return make_plant(model, rig, options)
+    try:
+        return make_plant(model, rig, options)
+    except ParameterError as err:
+        raise ParameterError(parameter_message(str(err), node._parameters,
+                                               node._parameter_overrides)) from None
 
 
 def group_changes(params, prefix):
@@ -165,8 +197,12 @@ def node_params(node):
 
     """
     cls = NODE_PARAMS.get(node.get_name(), RosParams)
-    return cls.from_dict({name: _plain(node.get_parameter(name).value)
-                          for name, _, _ in cls.specs() if node.has_parameter(name)})
+    values = {name: _plain(node.get_parameter(name).value)
+              for name, _, _ in cls.specs() if node.has_parameter(name)}
+    try:
+        return cls.from_dict(values)
+    except ParameterError as err:
+        raise _named_from(err, values) from None
 
 
 def check_node_only(node, current, changes):
@@ -209,9 +245,13 @@ def stage_changes(node, prepare, commit):
     ``commit`` (the pre/on/post split of ros2/demos ``set_parameters_callback.py``). The core
     applies a committed change at the top of its next sample. The node's own parameters
     (``node_params``) are validated first: ranges, and safety limits only tightened.
+
+    A committed change is logged at info, ``parameter <name> := <value>``; a refusal at warn
+    (at most one a second, the value shortened: it may come from anyone on the domain).
     """
     prepared = []
     own = [node_params(node)]  # refuses a bad start value: one line, exit 2
+    logger = node.get_logger()
 
     def on_set(params):
         try:
@@ -221,6 +261,9 @@ def stage_changes(node, prepare, commit):
             prepared[:] = [(prepare(changes), checked)]
         except ParameterError as err:
             prepared.clear()
+            names = ', '.join(p.name for p in params)
+            logger.warn(f'parameter {shorten(names)} refused: {shorten(err)}',
+                        throttle_duration_sec=1.0)
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
 
@@ -228,9 +271,26 @@ def stage_changes(node, prepare, commit):
         while prepared:
             change, own[0] = prepared.pop()
             commit(change)
+        for p in params:
+            logger.info(f'parameter {p.name} := {shorten(_shown(p.value))}')
 
     node.add_on_set_parameters_callback(on_set)
     node.add_post_set_parameters_callback(post_set)
+
+
+def shorten(text, limit=VALUE_CHARS):
+    """Cut a text that may come from anyone on the domain to ``limit`` characters."""
+    text = str(text)
+    return text if len(text) <= limit else text[:limit - 3] + '...'
+
+
+def _shown(value):
+    """Show a parameter value as a ROS user writes it (``-p name:=<this>``)."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+        return '[' + ', '.join(_shown(v) for v in list(value)) + ']'
+    return repr(value) if isinstance(value, float) else str(value)
 
 
 def _plain(value):
@@ -245,22 +305,257 @@ def params_files(args):
     return [argv[k + 1] for k, a in enumerate(argv[:-1]) if a == '--params-file']
 
 
+class ParamsFileError(ParameterError):
+    """A params file that cannot be read or parsed (its line names the file, not a parameter)."""
+
+
 def check_params_files(args):
-    """Refuse a params file that cannot be read or parsed, before rcl does it (ParameterError)."""
+    """Refuse a params file that cannot be read or parsed, before rcl does it (ParamsFileError)."""
     for path in params_files(args):
         try:
             text = Path(path).read_text()
         except (OSError, UnicodeDecodeError) as err:
-            raise ParameterError(f'params file {path}: cannot read it ({err})') from None
-        parse_params_file(text, path)
+            raise ParamsFileError(f'params file {path}: cannot read it ({err})') from None
+        try:
+            parse_params_file(text, path)
+        except ParameterError as err:
+            raise ParamsFileError(str(err)) from None
 
 
-def check_overrides(node):
-    """Refuse parameter overrides the node does not declare (but the shared ``/**`` keys)."""
+def check_overrides(node, args=None):
+    """
+    Refuse parameter overrides the node does not declare (but the shared ``/**`` keys).
+
+    Also refuse a bare ``-p name:=value`` that a params file's own section for this node
+    overrides (``shadowed_overrides``): ROS applies the node's section over it, silently.
+    """
     declared = node._parameters
     unknown = sorted(name for name in node._parameter_overrides
                      if name not in declared and name.split('.')[0] not in SHARED
                      and not name.startswith('qos_overrides.'))
     if unknown:
-        raise ParameterError(f'unknown parameter(s) {", ".join(unknown)} for node '
-                             f'{node.get_name()}; valid: {", ".join(sorted(declared))}')
+        name = unknown[0]
+        close = difflib.get_close_matches(name, sorted(declared), n=3)
+        hint = f'; did you mean {" or ".join(close)}?' if close else (
+            f'; valid: {", ".join(sorted(declared))}')
+        more = f' (also unknown: {", ".join(unknown[1:])})' if unknown[1:] else ''
+        raise named(name, f'not a parameter of node {node.get_name()}{more}{hint}')
+    shadowed_overrides(node, args)
+
+
+def _command_params(args):
+    """List the bare ``-p name:=value`` rules of a command line (no ``node:`` prefix)."""
+    argv = list(sys.argv[1:] if args is None else args)
+    rules, ros = [], False
+    for k, word in enumerate(argv):
+        if word == '--ros-args':
+            ros = True
+        elif word == '--':
+            ros = False
+        elif ros and word in ('-p', '--param') and k + 1 < len(argv):
+            rule = argv[k + 1]
+            name = rule.split(':=', 1)[0]
+            if ':=' in rule and ':' not in name:
+                rules.append((name, rule))
+    return rules
+
+
+def _leaves(tree, prefix=''):
+    """Dotted parameter names of a ``ros__parameters`` tree (as rcl flattens it)."""
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            yield from _leaves(value, f'{prefix}{key}.')
+        else:
+            yield f'{prefix}{key}'
+
+
+def shadowed_overrides(node, args=None):
+    """
+    Refuse a bare ``-p`` that a params file's section for this very node overrides.
+
+    rcl gives a section naming the node (``/**/controller``, ``controller``) precedence over a
+    wildcard one, and a bare ``-p`` is a wildcard (``/**``) assignment, whatever its place on
+    the command line (ros2/rclcpp#953): ``--params-file beam_pid.yaml -p pid.omega:=-5.0``
+    would run with the file's value without a word. The node says so instead, and how to
+    write it (``-p controller:pid.omega:=...`` names the node, and wins).
+    """
+    rules = _command_params(args)
+    if not rules:
+        return
+    fqn = node.get_fully_qualified_name()
+    for path in params_files(args):
+        try:
+            sections = parse_params_file(Path(path).read_text(), path)
+        except (OSError, UnicodeDecodeError):
+            continue  # check_params_files has refused it already
+        for key, section in sections.items():
+            if key == '/**' or not section_matches(key, fqn):
+                continue
+            leaves = set(_leaves(section.get('ros__parameters') or {}))
+            for name, rule in rules:
+                if name in leaves:
+                    raise named(name, f'-p {rule} is overridden by section {key} of {path} '
+                                '(ROS applies a node\'s own section over a bare -p); write '
+                                f'-p {node.get_name()}:{rule}, or change the file')
+
+
+# -- an integer for a double ------------------------------------------------------------------
+def _as_double(param, declared):
+    """``param`` as the double (array) it stands for when ``declared`` is a double type."""
+    t = Parameter.Type
+    if declared == t.DOUBLE and param.type_ == t.INTEGER:
+        return Parameter(param.name, t.DOUBLE, float(param.value))
+    if declared == t.DOUBLE_ARRAY and param.type_ == t.INTEGER_ARRAY:
+        return Parameter(param.name, t.DOUBLE_ARRAY, [float(v) for v in param.value])
+    return param
+
+
+def coerce_overrides(node, namespace, parameters):
+    """
+    Take an integer override (``-p pid.omega:=120``) of a double parameter as the double.
+
+    Call it from ``declare_parameters`` before rclpy's: rclpy would refuse the override by type
+    (InvalidParameterTypeException) where ``ros2 param set`` users and ``amb sim`` write 120
+    for 120.0. Arguments as ``rclpy.node.Node.declare_parameters``.
+    """
+    overrides = node._parameter_overrides
+    for item in parameters:
+        name = f'{namespace}.{item[0]}' if namespace else item[0]
+        if name not in overrides or len(item) < 2:
+            continue
+        second = item[1]
+        desc = item[2] if len(item) > 2 else None
+        if isinstance(second, Parameter.Type):
+            declared = second
+        elif desc is not None and desc.dynamic_typing:
+            continue
+        else:
+            try:
+                declared = Parameter.Type.from_parameter_value(second)
+            except TypeError:
+                continue
+        overrides[name] = _as_double(overrides[name], declared)
+
+
+def int_for_double(node):
+    """
+    Return a pre-set parameters callback that turns an integer for a double into the double.
+
+    rclpy checks a runtime set against the declared type before any on-set callback; a pre-set
+    callback (``Node.add_pre_set_parameters_callback``) may rewrite the list first, so
+    ``ros2 param set /controller pid.omega 120`` sets 120.0.
+
+    It also logs at warn (at most one a second, shortened) the sets that rclpy itself will
+    refuse before any on-set callback sees them: an undeclared name, a read-only parameter, a
+    wrong type, a value outside the descriptor's range.
+    """
+    def pre_set(params):
+        out = []
+        for p in params:
+            desc = node._descriptors.get(p.name)
+            if desc is not None and not desc.dynamic_typing:
+                p = _as_double(p, Parameter.Type(desc.type))
+            out.append(p)
+            if desc is None:
+                reason = 'not declared'
+            else:
+                result = node._apply_descriptor(p, None, True)
+                reason = None if result.successful else result.reason
+            if reason:
+                node.get_logger().warn(f'parameter {shorten(p.name)} refused: '
+                                       f'{shorten(reason)}', throttle_duration_sec=1.0)
+        return out
+    return pre_set
+
+
+# -- the one line of a refused start ----------------------------------------------------------
+_TYPE_WORDS = {'BOOL': 'true/false', 'INTEGER': 'an integer', 'DOUBLE': 'a number',
+               'STRING': 'a string', 'BYTE_ARRAY': 'a list of bytes',
+               'BOOL_ARRAY': 'a list of true/false', 'INTEGER_ARRAY': 'a list of integers',
+               'DOUBLE_ARRAY': 'a list of numbers', 'STRING_ARRAY': 'a list of strings',
+               'NOT_SET': 'no value'}
+_RCLPY_TYPE = re.compile(r"Trying to set parameter '(?P<name>[^']+)' to '(?P<value>.*)' of type "
+                         r"'(?P<got>\w+)', expecting type '(?:Type\.)?(?P<want>\w+)'", re.S)
+_RCLPY_VALUE = re.compile(r'Invalid parameter value \((?P<value>.*)\) for parameter\. Reason: '
+                          r'(?P<reason>.*): (?P<name>[\w.]+)$', re.S)
+_RCLPY_RANGE = re.compile(r'Parameter \S+ out of range\.? Min: (?P<low>\S+), Max: (?P<high>\S+),')
+_RCLPY_READ_ONLY = re.compile(r'Attempted to modify read-only parameter: (?P<name>[\w.]+)$')
+
+
+def parameter_message(text, names, preferred=(), prefix=''):
+    """
+    Word a start-up refusal as ``parameter <name>: <reason>`` (one line).
+
+    Parameters
+    ----------
+    text : str
+        What the core or rclpy said (``omega: -5 is below the minimum 0.001``, ``law pid does
+        not support the ball rig``, rclpy's type and range exceptions).
+    names : iterable of str
+        The node's parameter names, to find the one meant.
+    preferred : iterable of str
+        The names the user set (the overrides), chosen first when the text names several.
+    prefix : str
+        Group prefix the core left out (``pid.``).
+
+    """
+    text = ' '.join(str(text).split())
+    names, preferred = set(names), set(preferred)
+    m = _RCLPY_TYPE.fullmatch(text.rsplit(': ', 1)[0]) if 'Trying to set' in text else None
+    if m:
+        got, want = m['got'].upper(), m['want'].upper()
+        value = repr(m['value']) if got == 'STRING' else m['value']
+        return (f'parameter {m["name"]}: {value} is {_TYPE_WORDS.get(got, got)}, '
+                f'expected {_TYPE_WORDS.get(want, want)}')
+    m = _RCLPY_VALUE.fullmatch(text)
+    if m:
+        r = _RCLPY_RANGE.search(m['reason'])
+        reason = (f'{m["value"]} is outside [{r["low"]}, {r["high"]}]' if r
+                  else m['reason'])
+        return f'parameter {m["name"]}: {reason}'
+    m = _RCLPY_READ_ONLY.fullmatch(text)
+    if m:
+        return f'parameter {m["name"]}: read-only'
+    said = re.match(r'parameter ([\w.]+)(:?) (.*)', text)
+    if said:  # already named; 'parameter bag is required' gets its colon
+        return text if said[2] else f'parameter {said[1]}: {said[3]}'
+    head = re.match(r'([A-Za-z_][\w.]*): (.*)', text)
+    if head:
+        first, rest = head.groups()
+        if prefix + first in names:
+            return f'parameter {prefix}{first}: {rest}'
+        # a law's error: 'pid: omega: ...', 'fl_flux_sum: poles needs 3 values'
+        inner = re.match(r'([A-Za-z_]\w*)(: | )(.*)', rest)
+        if inner and f'{first}.{inner[1]}' in names:
+            reason = inner[3] if inner[2] == ': ' else rest
+            return f'parameter {first}.{inner[1]}: {reason}'
+    words = re.findall(r'[A-Za-z_][\w.]*', text)
+    found = [w for w in words if w in names]
+    found += [n for w in words for n in sorted(names) if n.endswith('.' + w)]
+    found.sort(key=lambda n: n not in preferred)  # stable: what the user set first
+    if found:
+        return f'parameter {found[0]}: {text}'
+    guess = sorted(preferred - set(SHARED) - {'use_sim_time'})
+    return f'parameter {guess[0] if len(guess) == 1 else "?"}: {text}'
+
+
+def start_error(err, node=None):
+    """
+    Word the line of a refused start: ``parameter <name>: <reason>`` (no ``<node>:``).
+
+    Parameters
+    ----------
+    err : Exception
+        ParameterError, rclpy's ParameterException or ValueError raised while the node started.
+    node : rclpy.node.Node, optional
+        The node (even half-built), whose parameter names and overrides help to name it.
+
+    """
+    names, preferred = (), ()
+    if node is not None:
+        names = set(getattr(node, '_parameters', {})) | set(
+            getattr(node, '_parameter_overrides', {}))
+        preferred = getattr(node, '_parameter_overrides', {})
+    if isinstance(err, ParamsFileError):
+        return ' '.join(str(err).split())
+    return parameter_message(str(err), names, preferred)
