@@ -5,11 +5,13 @@ In the y-z plane of a bearing the two sensor channels are one complex signal ``p
 A rotating excitation ``p_E = A e^(j nu t)`` turns with the rotor for ``nu`` of the spin's
 sign (forward whirl) and against it for the other sign (backward whirl); the directional
 sensitivity is the ratio of the complex line amplitudes at the signed frequency,
-``Gs(nu) = P_Vi(nu) / P_E(nu)`` (the directional frequency response of Lee, *Vibration
-Analysis of Rotors*, Kluwer 1993, Ch. 5: for the 2x2 response ``H`` of the plane,
+``Gs(nu) = P_Vi(nu) / P_E(nu)`` (the directional frequency response of C.-W. Lee, *Vibration
+Analysis of Rotors*, Kluwer 1993: for the 2x2 response ``H`` of the plane,
 ``Gs(nu) = (H_yy + H_zz) / 2 + j (H_zy - H_yz) / 2`` at ``nu``, and ``H(-w) = conj H(w)``).
-An isotropic rotor at standstill has ``Gs(w) = conj Gs(-w)``: forward and backward have the
-same magnitude; the gyroscopic coupling of a spinning rotor splits them.
+A reciprocal plane (``H_yz = H_zy``: no gyroscopic or other skew coupling, as at standstill;
+it may be anisotropic, ``H_yy != H_zz``) has ``Gs(-w) = conj Gs(w)``: forward and backward
+have the same magnitude; the gyroscopic coupling of a spinning rotor splits them. The
+anisotropy shows as a response at the mirrored frequency (``mirror_db``).
 
 The excitation is a stepped sine on two channels at once, ``E_y = A sin(th)`` and
 ``E_z = -+ A cos(th)`` (``th = 2 pi f (t - t0)``, forward: ``p_E = -j A e^(j th)``), mapped
