@@ -31,6 +31,7 @@ isolate()
 ROOT = Path(__file__).resolve().parents[1]
 BEAM = str(ROOT / 'config' / 'scenarios' / 'beam_pid.yaml')
 DOMAIN = BASE_DOMAIN + 4
+CONTROLLER = executable('controller')
 LINE = re.compile(r'(?P<node>\w+): error: parameter (?P<name>[\w.]+): (?P<reason>\S.*)')
 
 #: (node, ros arguments, parameter named, words of the reason)
@@ -118,16 +119,17 @@ def test_an_integer_for_a_double_logs_and_diagnostics_on_a_running_controller(tm
     params.write_text('/**/controller:\n  ros__parameters:\n    pid:\n      omega: 120\n')
     log = tmp_path / 'controller.log'
     with open(log, 'w') as sink:
-        process = subprocess.Popen(executable('controller') + [
+        process = subprocess.Popen(CONTROLLER + [
             '--ros-args', '--params-file', str(params), '-p', 'output_limit:=5000',
             '-p', 'use_sim_time:=true'], env=env(), stdout=sink, stderr=subprocess.STDOUT)
     context = Context()
     rclpy.init(context=context, domain_id=DOMAIN)
-    statuses = []
+    statuses, stamps = [], []
     try:
         probe = rclpy.create_node('startup_probe', context=context)
         probe.create_subscription(DiagnosticArray, '/diagnostics',
-                                  lambda msg: statuses.extend(msg.status), 10)
+                                  lambda msg: (statuses.extend(msg.status),
+                                               stamps.append(msg.header.stamp)), 10)
         client = AsyncParameterClient(probe, 'controller')
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(probe)
@@ -135,7 +137,9 @@ def test_an_integer_for_a_double_logs_and_diagnostics_on_a_running_controller(tm
         def spin():
             executor.spin_once(timeout_sec=0.05)
 
-        assert client.wait_for_services(timeout_sec=120.0), (process.poll(), log.read_text())
+        assert wait_for(lambda: process.poll() is not None
+                        or client.wait_for_services(timeout_sec=0.5), 120.0), 'no services'
+        assert process.poll() is None, log.read_text()  # it started (ints for doubles taken)
 
         def call(future):
             assert wait_for(future.done, 10.0, spin=spin)
@@ -151,6 +155,11 @@ def test_an_integer_for_a_double_logs_and_diagnostics_on_a_running_controller(tm
         (result,) = call(client.set_parameters([Parameter('pid.omega', value=130)])).results
         assert result.successful, result.reason          # an int through the service
         assert get('pid.omega') == (double, 130.0)
+        amb = subprocess.run([sys.executable, '-m', 'amb_ros.tools.cli', 'param', 'set',
+                              '/controller', 'pid.zeta', '1', '--timeout', '30'], env=env(),
+                             capture_output=True, text=True, timeout=120)
+        assert amb.returncode == 0 and 'successful' in amb.stdout, amb.stdout + amb.stderr
+        assert get('pid.zeta') == (double, 1.0)
         for name, value in (('output_limit', 1e9), ('law', 'x' * 5000), ('pid.omega', 'fast')):
             (result,) = call(client.set_parameters([Parameter(name, value=value)])).results
             assert not result.successful, name
@@ -160,6 +169,9 @@ def test_an_integer_for_a_double_logs_and_diagnostics_on_a_running_controller(tm
         values = {kv.key: kv.value for kv in status.values}
         assert status.hardware_id == 'beam' and values['node'] == '/controller'
         assert values['active_law'] == 'pid'
+        # on sim time with no /clock: still published (a wall timer), stamped with the node's
+        # clock, which stands at 0
+        assert stamps and all((t.sec, t.nanosec) == (0, 0) for t in stamps), stamps
         probe.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
