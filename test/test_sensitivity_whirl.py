@@ -136,7 +136,12 @@ def test_command_whirl_json(tmp_path, capsys):
     for r in results:
         assert r['rotor_speed'] == 500.0 and len(r['frequency_hz']) == 3
         assert r['theory_difference_db_max'] < 0.5 and r['settle_s'] >= 0.3
-        assert (tmp_path / 'w' / f'right_{r["whirl"]}' / 'metadata.yaml').exists()
+        bag = tmp_path / 'w' / f'right_{r["whirl"]}'
+        again = build_parser().parse_args(['sensitivity', str(bag), '--json'])
+        assert again.func(again) == 0  # the bag alone gives the same directional estimate
+        (other,) = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+        assert (other['plane'], other['whirl']) == (r['plane'], r['whirl'])
+        assert other['sensitivity_db'] == pytest.approx(r['sensitivity_db'], abs=1e-9)
     for words, message in ((['--network'], 'whirl'), (['--plane', 'left'], '--plane'),
                            (['--signal', 'multisine'], 'whirl')):
         extra = ['--whirl', 'forward'] if words[0] != '--plane' else []

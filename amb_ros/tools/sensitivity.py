@@ -261,12 +261,13 @@ def measure_whirl_of(args, scenario, out):
             bag = out / f'{plane}_{whirl}'
             if bag.exists():
                 raise ValueError(f'bag {bag} already exists')
-            result, rec = W.measure_whirl(scenario, plane, whirl, band, amplitude,
-                                          args.resolution, tuple(args.zones),
-                                          args.min_coherence, recording=True, settle=settle)
+            result, rec, plan, sense = W.measure_whirl(
+                scenario, plane, whirl, band, amplitude, args.resolution, tuple(args.zones),
+                args.min_coherence, recording=True, settle=settle)
             out.mkdir(parents=True, exist_ok=True)
-            write_recording(rec, bag, 'mcap', {'sensitivity_whirl': {
-                'plane': plane, 'whirl': whirl, 'band': list(band), 'amplitude': amplitude}})
+            meta = {**_plan_dict(plan, -1, amplitude, band), 'plane': plane, 'whirl': whirl,
+                    'sense': sense, 'rotor_speed': result['rotor_speed']}
+            write_recording(rec, bag, 'mcap', {PLAN_KEY: meta})
             result.update(bag=str(bag), source='amb sim', settle_s=settle)
             f = np.array(result['frequency_hz'])
             if model is not None and f.size:
@@ -297,6 +298,14 @@ def analyze_bag(args, path):
         raise ValueError(f'{path}: needs the sensor_injection and sensors topics')
     rate = float(rec.custom.get('rate_hz') or 1e9 / np.median(np.diff(sensors.stamp_ns)))
     stored = rec.custom.get(PLAN_KEY)
+    if stored and stored.get('whirl') and not args.dof:  # a rotating injection of --whirl
+        from ..core.sensitivity.whirl import evaluate_whirl
+        band = tuple(args.band) if args.band else tuple(stored['band'])
+        result = evaluate_whirl(rec, plant, _plan_from(stored), stored['plane'],
+                                stored['whirl'], float(stored['sense']), band,
+                                tuple(args.zones), args.min_coherence)
+        result.update(rotor_speed=stored.get('rotor_speed'), bag=str(path), source='bag')
+        return [result]
     if args.dof:
         unknown = [d for d in args.dof if d not in plant.DOFS]
         if unknown:

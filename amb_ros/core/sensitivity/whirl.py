@@ -257,7 +257,7 @@ def measure_whirl(scenario, plane, whirl, band=(1.0, 100.0), amplitude=1e-6, res
     min_coherence : float
         Coherence threshold of a retained line.
     recording : bool
-        Return the recording too.
+        Return the recording, the plan and the sense too.
     **options
         Passed to ``excitation.stepped_sine`` (``lines``, ``settle``, ...).
 
@@ -266,7 +266,8 @@ def measure_whirl(scenario, plane, whirl, band=(1.0, 100.0), amplitude=1e-6, res
     dict
         ``estimation.summarize`` of the plane (``dof`` is the plane's name) plus ``whirl``,
         ``plane``, ``rotor_speed`` [rad/s], ``mirror_db`` (the response at the opposite
-        frequency, per retained line [dB]), ``signal``, ``amplitude`` (and the Recording).
+        frequency, per retained line [dB]), ``signal``, ``amplitude`` (and the Recording, the
+        Plan and the sense).
 
     """
     from ..plants import make_plant
@@ -275,7 +276,6 @@ def measure_whirl(scenario, plane, whirl, band=(1.0, 100.0), amplitude=1e-6, res
         raise ValueError(f'whirl {whirl!r}: forward or backward')
     plant = make_plant(scenario.model(), scenario.rig('plant'))
     directions = injection_directions(plant, plane)
-    rows = bearing_planes(plant)[plane]
     plan = stepped_sine(scenario.rate_hz(), band, amplitude, resolution, **options)
     sc = overridden(scenario, list(BASE_OVERRIDES) + list(plan.overrides)
                     + ['disturbance.injection_dof:=0'])
@@ -286,15 +286,53 @@ def measure_whirl(scenario, plane, whirl, band=(1.0, 100.0), amplitude=1e-6, res
     loop.disturbance = loop.cores['disturbance'] = gen
     rec = loop.run(int(round(plan.duration * loop.rate_hz)),
                    [parse_event(e) for e in plan.events])
+    result = evaluate_whirl(rec, plant, plan, plane, whirl, sense, band, limits,
+                            min_coherence)
+    result.update(rotor_speed=float(speed), amplitude=amplitude, linearity_db=None)
+    return (result, rec, plan, sense) if recording else result
+
+
+def evaluate_whirl(rec, plant, plan, plane, whirl, sense, band=None, limits=est.ZONE_LIMITS,
+                   min_coherence=est.MIN_COHERENCE):
+    """
+    Estimate the directional sensitivity of a plane from a recording of a rotating injection.
+
+    Parameters
+    ----------
+    rec : Recording
+        ``sensor_injection`` (every DOF) and ``sensors``.
+    plant : Plant
+        The rig (``J^+``, ``g0``, the planes).
+    plan : Plan
+        The stepped sine's windows and lines.
+    plane, whirl : str
+        Bearing plane; ``forward`` or ``backward`` (for the result).
+    sense : float
+        Sign of the excitation's frequency (``sense_of``).
+    band : (float, float), optional
+        Reported band [Hz] (every line by default).
+    limits : tuple of float
+        Zone boundaries.
+    min_coherence : float
+        Coherence threshold of a retained line.
+
+    Returns
+    -------
+    dict
+        ``estimation.summarize`` of the plane plus ``whirl``, ``plane``, ``mirror_db``,
+        ``signal``, ``min_coherence``.
+
+    """
+    rows = bearing_planes(plant)[plane]
     e, vi = signals(rec, None, plant)
     p_e = e @ rows[0] + 1j * (e @ rows[1])
     p_vi = vi @ rows[0] + 1j * (vi @ rows[1])
     lines = directional_lines(p_e, p_vi, plan.windows, sense)
-    f, gs, coh = plan.frequencies, lines['gs'], lines['coherence']
+    f, gs, coh = np.asarray(plan.frequencies), lines['gs'], lines['coherence']
+    band = band or (f.min(), f.max())
     inside = (f >= band[0] * (1 - 1e-9)) & (f <= band[1] * (1 + 1e-9))
     keep = inside & (coh >= min_coherence)
     result = est.summarize(plane, f[inside], gs[inside], coh[inside], limits, min_coherence)
-    result.update(whirl=whirl, plane=plane, rotor_speed=float(speed),
-                  mirror_db=est.db(lines['mirror'][keep]).tolist(), signal='stepped_sine',
-                  amplitude=amplitude, linearity_db=None, min_coherence=min_coherence)
-    return (result, rec) if recording else result
+    result.update(whirl=whirl, plane=plane, mirror_db=est.db(lines['mirror'][keep]).tolist(),
+                  signal='stepped_sine', min_coherence=min_coherence)
+    return result
