@@ -141,7 +141,7 @@ def test_a_plant_started_with_a_bad_parameter_says_why_in_one_line(param):
     assert process.returncode == 2, (out, err)
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith('plant: error:'), err
-    assert param.split(':=')[0] in lines[0]
+    assert lines[0].startswith(f'plant: error: parameter {param.split(":=")[0]}: '), err
 
 
 def test_a_running_plant_refuses_bad_and_loosening_sets_over_the_parameter_service():
@@ -259,5 +259,5 @@ def test_a_recorder_started_with_a_bad_parameter_says_why_in_one_line(tmp_path, 
     lines = out.stderr.strip().splitlines()
     assert out.returncode == 2, (out.stdout, out.stderr)
     assert len(lines) == 1 and lines[0].startswith('recorder: error:'), out.stderr
-    assert param.split(':=')[0] in lines[0]
+    assert lines[0].startswith(f'recorder: error: parameter {param.split(":=")[0]}: '), out.stderr
     assert not (tmp_path / 'bag').exists()
