@@ -46,17 +46,16 @@ from amb_ros.core.bag.writer import (LATCHED_OFFER, LOOP_OFFER, offered_qos, ope
                                      typestore, write_recording)
 from amb_ros.core.scenario import Scenario
 from amb_ros.core.simulation import simulate
+from amb_ros.nodes.messages import LATCHED_QOS as LATCHED, LOOP_QOS as LOOP
 from amb_ros.tools.info import bag_info
 from amb_ros.tools.launcher import executable, stop
 from rosnet import BASE_DOMAIN, Network, isolate, wait_for
 
 isolate()
 STORE = get_typestore(Stores.ROS2_JAZZY)
-LOOP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                  reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                     reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+VOLATILE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 DT = 10_000_000  # 10 ms of rig time per sample [ns]
 SAMPLES = 50
 
@@ -139,7 +138,9 @@ def rig_bag(peer, tmp_path_factory):
     once (latched) after sample 0, and a ``/diagnostics`` stamped with the system clock (as a
     lockstep plant's, which is not on sim time).
     """
-    bag = tmp_path_factory.mktemp('rig') / 'rig'
+    root = tmp_path_factory.mktemp('rig')
+    bag = root / 'rig'
+    log = open(root / 'recorder.log', 'w')
     node = peer.node
     pubs = {'clock': node.create_publisher(Clock, 'clock', LOOP),
             'sensors': node.create_publisher(JointState, 'sensors', LOOP),
@@ -149,11 +150,12 @@ def rig_bag(peer, tmp_path_factory):
     recorder = subprocess.Popen(executable('recorder') + [
         '--ros-args', '-r', '__ns:=/rig1', '-r', '/clock:=/rig1/clock',
         '-p', f'path:={bag}', '-p', 'use_sim_time:=true', '-p', 'max_bag_duration:=0.2'],
-        stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+        stdout=log, stderr=subprocess.STDOUT)
     try:
         assert wait_for(lambda: pubs['clock'].get_subscription_count() >= 2 and all(
             pubs[k].get_subscription_count() >= 1 for k in ('sensors', 'disturbance', 'law')),
-            60, spin=peer.spin), 'the recorder did not subscribe'  # clock: raw and sim time
+            60, spin=peer.spin), ('the recorder did not subscribe: '  # clock: raw, sim time
+                                  + (root / 'recorder.log').read_text())
         peer.spin(0.5)
         for k in range(SAMPLES):
             ns = k * DT
@@ -182,7 +184,9 @@ def rig_bag(peer, tmp_path_factory):
                   ('/rig1/sensors', '/rig1/clock', '/rig1/controller/active_law')}
         peer.spin(0.5)
     finally:
-        assert stop(recorder) == 0
+        code = stop(recorder)
+        log.close()
+    assert code == 0, (root / 'recorder.log').read_text()
     for pub in pubs.values():
         node.destroy_publisher(pub)
     return bag, hashes
@@ -227,8 +231,9 @@ def test_recorded_qos_and_type_hash_and_distro(rig_bag, peer):
            for t in info['topics_with_message_count']}
     (law,) = qos['/rig1/controller/active_law']
     assert law['durability'] == 'transient_local' and law['reliability'] == 'reliable'
-    (sensors,) = qos['/rig1/sensors']
-    assert sensors['durability'] == 'volatile' and sensors['reliability'] == 'reliable'
+    (sensors,) = qos['/rig1/sensors']  # as the peer offered it (the nodes' LOOP_QOS)
+    assert sensors['durability'] == LOOP.durability.name.lower()
+    assert sensors['reliability'] == 'reliable'
     for name in info['relative_file_paths']:
         channels = mcap_channels(bag / name)
         for topic, want in hashes.items():
@@ -264,8 +269,8 @@ def test_player_publishes_with_the_recorded_qos_and_the_rig_clock(rig_bag, peer)
     bag, _ = rig_bag
     node = peer.node
     sensors, laws, clocks = [], [], []
-    node.create_subscription(JointState, 'sensors', sensors.append, LOOP)
-    node.create_subscription(Clock, '/clock', clocks.append, LOOP)
+    node.create_subscription(JointState, 'sensors', sensors.append, VOLATILE)
+    node.create_subscription(Clock, '/clock', clocks.append, VOLATILE)
     player = subprocess.Popen(executable('player') + [
         '--ros-args', '-p', f'bag:={bag}', '-p', 'rate:=0.05', '-p', 'publish_clock:=true',
         '-p', 'topics:=[/rig1/sensors,/rig1/controller/active_law]'],
@@ -374,9 +379,10 @@ def test_namespaced_bag_analyzes_like_the_same_bag_at_the_root(tmp_path):
 
 def test_replay_qos_follows_the_recorded_offers():
     from amb_ros.nodes.player import replay_qos
-    latched = replay_qos([offered_qos(0, transient_local=True)], LOOP)
+    latched = replay_qos([offered_qos(0, transient_local=True)], LATCHED)  # depth not known
     assert latched.durability == DurabilityPolicy.TRANSIENT_LOCAL and latched.depth == 1
     assert latched.reliability == ReliabilityPolicy.RELIABLE
+    assert replay_qos([offered_qos(0, transient_local=True)], VOLATILE).depth == 1000
     mixed = replay_qos([offered_qos(5), offered_qos(7, reliable=False, transient_local=True)],
                        LATCHED)
     assert mixed.reliability == ReliabilityPolicy.BEST_EFFORT

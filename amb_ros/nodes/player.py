@@ -4,18 +4,20 @@
 Raw bytes are published (no decode on the hot path). Parameters: ``bag``, ``rate`` (speed
 factor), ``loop``, ``topics`` (subset), ``start_offset`` [s], ``duration`` [s] (0 = to the
 end), ``publish_clock``, ``paused`` (pause/resume at runtime) and ``wait_for_subscribers``.
-After the last message the node exits, as ``ros2 bag play`` does (``loop`` plays again).
+After the last message the node exits, as ``ros2 bag play`` does (``loop`` plays again), once
+its reliable subscribers have acknowledged everything (at most ``ACK_WAIT_S``, as ``ros2 bag
+play --wait-for-all-acked``): a subscriber that lags behind still gets the last messages.
 A topic whose message type is not installed here is skipped with a one-line note; the others
 play.
 
 Each topic is published with the QoS it was recorded with (``offered_qos_profiles`` of the
 bag, as ``ros2 bag play`` adapts it): RELIABLE if every recorded publisher was, else
 BEST_EFFORT; TRANSIENT_LOCAL if every one was, else VOLATILE; KEEP_LAST with the recorded
-depth, or 1 for a latched topic (a late subscriber gets the last message, e.g. the last
-``controller/active_law``) and 1000 otherwise when the depth is not recorded (publisher info
-reports none); a finite deadline and lifespan are kept, liveliness is AUTOMATIC. A bag without
-QoS (another tool's, or an older one) plays ``controller/active_law`` latched and the rest as
-the loop topics.
+depth or, where none is recorded (publisher info reports none), the depth of the topic's
+default: 1 for ``controller/active_law`` (in any namespace; a late subscriber gets the last
+law), 1000 (the loop's) for the others; a finite deadline and lifespan are kept, liveliness
+is AUTOMATIC. A bag without QoS (another tool's, or an older one) plays the defaults:
+``controller/active_law`` latched, the rest with the loop topics' QoS.
 """
 
 import sys
@@ -63,6 +65,8 @@ def installed(msgtype):
         return None
 
 
+#: Longest wait after the last message for the subscribers' acknowledgements [s].
+ACK_WAIT_S = 5.0
 #: QoS durations at or past this are infinite (rmw's RMW_DURATION_INFINITE is 2**63 - 1 ns).
 _INFINITE_NS = 2**62
 
@@ -82,7 +86,7 @@ def replay_qos(offers, default):
     offers : sequence of rosbags.interfaces.Qos
         The topic's ``offered_qos_profiles`` from the bag (one per recorded publisher).
     default : rclpy.qos.QoSProfile
-        For a topic without recorded QoS.
+        For a topic without recorded QoS; its depth also where none is recorded.
 
     Returns
     -------
@@ -95,7 +99,7 @@ def replay_qos(offers, default):
     depths = [int(q.depth) for q in offers if q.history == QosHistory.KEEP_LAST and q.depth > 0]
     profile = QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=max(depths) if depths else (1 if latched else LOOP_QOS.depth),
+        depth=max(depths) if depths else default.depth,
         reliability=(ReliabilityPolicy.RELIABLE
                      if all(q.reliability == QosReliability.RELIABLE for q in offers)
                      else ReliabilityPolicy.BEST_EFFORT),
@@ -151,7 +155,8 @@ class PlayerNode(AmbNode):
         reader.close()
         self.pubs = {}
         for c in conns:
-            default = LATCHED_QOS if c.topic == T.bag_topic(T.ACTIVE_LAW) else LOOP_QOS
+            law = c.topic == T.bag_topic(T.ACTIVE_LAW) or c.topic.endswith('/' + T.ACTIVE_LAW)
+            default = LATCHED_QOS if law else LOOP_QOS
             offers = getattr(c.ext, 'offered_qos_profiles', None) or []
             if c.topic not in self.pubs:
                 self.pubs[c.topic] = self.create_publisher(classes[c.topic], c.topic,
@@ -204,7 +209,19 @@ class PlayerNode(AmbNode):
         if self.loop:
             self.index, self.origin = 0, None
         else:
+            self.wait_for_acks()
             self.finished = True
+
+    def wait_for_acks(self):
+        """Wait (at most ``ACK_WAIT_S`` in all) until every subscriber acknowledged all."""
+        deadline = time.monotonic() + ACK_WAIT_S
+        for pub in [*self.pubs.values(), self.pub_clock]:
+            if pub is None:
+                continue
+            left = deadline - time.monotonic()
+            if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                return False
+        return True
 
 
 def main(args=None):

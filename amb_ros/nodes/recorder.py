@@ -21,7 +21,10 @@ clock too. A lockstep bag is thus on the timeline of ``amb sim``'s bags: the fir
 0 ns, its duration the rig time of the run, and ``player publish_clock:=true`` replays it.
 Bag times are kept non-decreasing per topic.
 
-QoS. Each topic's bag connection is made at its first message and records as
+QoS. The recorder subscribes to the loop topics with the loop's QoS (``messages.LOOP_QOS``),
+to ``controller/active_law`` latched, to ``/diagnostics`` volatile and to a discovered topic
+as its publishers offer (reliable and transient local only if all of them are). Each topic's
+bag connection is made at its first message and records as
 ``offered_qos_profiles`` the QoS of the publishers the recorder sees then
 (``get_publishers_info_by_topic``; the QoS the recorder subscribed with if it sees none); a
 topic that got no message is added at close with the subscription's QoS.
@@ -94,6 +97,24 @@ def bag_qos(profile):
                avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
 
 
+def adapted_qos(infos):
+    """
+    Subscription QoS for the publishers of a discovered topic.
+
+    RELIABLE if every publisher is (else BEST_EFFORT), TRANSIENT_LOCAL if every one is (else
+    VOLATILE), keep-last 1000: compatible with all of them.
+    """
+    profiles = [i.qos_profile for i in infos]
+    reliable = bool(profiles) and all(
+        p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
+    latched = bool(profiles) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
+    return QoSProfile(depth=1000, reliability=(ReliabilityPolicy.RELIABLE if reliable
+                                               else ReliabilityPolicy.BEST_EFFORT),
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                  else DurabilityPolicy.VOLATILE))
+
+
 def stamped(store, msgtype):
     """Whether the message starts with a stamp: a ``std_msgs/Header``, or a ``Clock``."""
     if msgtype == T.CLOCK:
@@ -137,6 +158,7 @@ class RecorderNode(AmbNode):
         self.clock_topic = self.resolve_topic_name('/clock')
         self.every = topics == ['*']
         known = {self.resolve_topic_name(t): ty for t, ty in T.LOOP_TOPICS.items()}
+        self.loop_topics = set(known)
         known.update({self.resolve_topic_name(t): ty for t, ty in EXTRA.items()})
         if not topics or self.every:
             wanted = dict(known)
@@ -169,8 +191,13 @@ class RecorderNode(AmbNode):
         elif topic == self.clock_topic:
             qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE)
-        else:
+        elif topic == '/diagnostics':
+            qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+        elif topic in self.loop_topics:
             qos = LOOP_QOS
+        else:  # discovered: as its publishers offer (rosbag2 adapts the same way)
+            qos = adapted_qos(self.get_publishers_info_by_topic(topic))
         self.qos[topic] = qos
 
         def write(data, topic=topic):

@@ -77,9 +77,10 @@ def offered_qos(depth, reliable=True, transient_local=False):
                liveliness_lease_duration=INFINITE, avoid_ros_namespace_conventions=False)
 
 
-#: What the nodes offer (``nodes.common``: LOOP_QOS, LATCHED_QOS, the diagnostics' depth 10),
+#: What the nodes offer (``nodes.messages``: LOOP_QOS, LATCHED_QOS; the diagnostics' depth 10),
 #: written into the ``amb sim`` bag so that ``player`` publishes each topic as the network did.
-LOOP_OFFER = offered_qos(1000)
+#: A transient-local writer matches volatile and transient-local readers alike.
+LOOP_OFFER = offered_qos(1000, transient_local=True)
 LATCHED_OFFER = offered_qos(1, transient_local=True)
 DIAGNOSTICS_OFFER = offered_qos(10)
 
