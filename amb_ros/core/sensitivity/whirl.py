@@ -29,6 +29,7 @@ from .measurement import BASE_OVERRIDES, overridden, signals
 from ..disturbances import DisturbanceGenerator
 
 WHIRLS = ('forward', 'backward')
+WINDOW_S = 0.3  # least evaluated window per line [s]: 0.1 s left 0.2 dB of noise on F - B
 
 
 def bearing_planes(plant):
@@ -259,7 +260,9 @@ def measure_whirl(scenario, plane, whirl, band=(1.0, 100.0), amplitude=1e-6, res
     recording : bool
         Return the recording, the plan and the sense too.
     **options
-        Passed to ``excitation.stepped_sine`` (``lines``, ``settle``, ...).
+        Passed to ``excitation.stepped_sine`` (``lines``, ``settle``, ``window_min``: by
+        default ``WINDOW_S``, three times the sensitivity's, as the sensor noise on one
+        short window spread forward minus backward by 0.2 dB at standstill).
 
     Returns
     -------
@@ -276,6 +279,7 @@ def measure_whirl(scenario, plane, whirl, band=(1.0, 100.0), amplitude=1e-6, res
         raise ValueError(f'whirl {whirl!r}: forward or backward')
     plant = make_plant(scenario.model(), scenario.rig('plant'))
     directions = injection_directions(plant, plane)
+    options.setdefault('window_min', WINDOW_S)
     plan = stepped_sine(scenario.rate_hz(), band, amplitude, resolution, **options)
     sc = overridden(scenario, list(BASE_OVERRIDES) + list(plan.overrides)
                     + ['disturbance.injection_dof:=0'])
