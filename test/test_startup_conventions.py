@@ -48,6 +48,8 @@ BAD = [
     ('plant', ['-p', 'timing:=realtime', '-p', 'use_sim_time:=true'], 'use_sim_time', 'wall'),
     ('flux_estimator', ['-p', 'method:=nope'], 'method', 'not one of algebraic'),
     ('disturbance', ['-p', 'model:=nope'], 'model', 'unknown plant model'),
+    ('recorder', ['-p', 'topics:=[/a,,b]', '-p', 'path:=/nonexistent/bag'], 'topics',
+     'cannot parse -p topics:='),
 ]
 
 

@@ -144,7 +144,7 @@ def run_node(factory, args=None, kernels=False):
         if not stop:  # else the signal interrupted a library that made it its own error
             if started is not None:
                 raise
-            print(f'{name}: error: {str(err).splitlines()[0]}', file=sys.stderr, flush=True)
+            print(f'{name}: error: {start_error(err)}', file=sys.stderr, flush=True)
             code = 2
     finally:
         stop.deferred = True  # closing is never interrupted

@@ -17,6 +17,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType, SetParametersResult)
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.parameter import Parameter
+import yaml
 
 from ..core.params import TIMINGS, ParameterError, lookup
 from ..core.plants import PLANTS, make_plant
@@ -310,7 +311,11 @@ class ParamsFileError(ParameterError):
 
 
 def check_params_files(args):
-    """Refuse a params file that cannot be read or parsed, before rcl does it (ParamsFileError)."""
+    """
+    Refuse a params file or a ``-p`` value that cannot be parsed, before rcl does it.
+
+    Raises ParamsFileError for a file, a named ParameterError for a ``-p`` value.
+    """
     for path in params_files(args):
         try:
             text = Path(path).read_text()
@@ -320,6 +325,12 @@ def check_params_files(args):
             parse_params_file(text, path)
         except ParameterError as err:
             raise ParamsFileError(str(err)) from None
+    for name, rule in _command_params(args, bare=False):
+        try:
+            yaml.safe_load(rule.split(':=', 1)[1])
+        except yaml.YAMLError:  # rcl would refuse it too, and log a line of its own first
+            raise named(name, f'cannot parse -p {rule} (the value is YAML: a number, '
+                        'true/false, a string or a list [a, b])') from None
 
 
 def check_overrides(node, args=None):
@@ -343,8 +354,12 @@ def check_overrides(node, args=None):
     shadowed_overrides(node, args)
 
 
-def _command_params(args):
-    """List the bare ``-p name:=value`` rules of a command line (no ``node:`` prefix)."""
+def _command_params(args, bare=True):
+    """
+    List the ``-p name:=value`` rules of a command line as ``(name, rule)``, in order.
+
+    ``bare``: only those without a ``node:`` prefix (wildcard assignments).
+    """
     argv = list(sys.argv[1:] if args is None else args)
     rules, ros = [], False
     for k, word in enumerate(argv):
@@ -355,8 +370,8 @@ def _command_params(args):
         elif ros and word in ('-p', '--param') and k + 1 < len(argv):
             rule = argv[k + 1]
             name = rule.split(':=', 1)[0]
-            if ':=' in rule and ':' not in name:
-                rules.append((name, rule))
+            if ':=' in rule and not (bare and ':' in name):
+                rules.append((name.split(':')[-1], rule))
     return rules
 
 
@@ -479,6 +494,8 @@ _RCLPY_TYPE = re.compile(r"Trying to set parameter '(?P<name>[^']+)' to '(?P<val
 _RCLPY_VALUE = re.compile(r'Invalid parameter value \((?P<value>.*)\) for parameter\. Reason: '
                           r'(?P<reason>.*): (?P<name>[\w.]+)$', re.S)
 _RCLPY_RANGE = re.compile(r'Parameter \S+ out of range\.? Min: (?P<low>\S+), Max: (?P<high>\S+),')
+_RCL_RULE = re.compile(
+    r"Couldn't parse parameter override rule: '(?:-p |--param )?(?P<rule>[^']*)'")
 _RCLPY_READ_ONLY = re.compile(r'Attempted to modify read-only parameter: (?P<name>[\w.]+)$')
 
 
@@ -546,7 +563,8 @@ def start_error(err, node=None):
     Parameters
     ----------
     err : Exception
-        ParameterError, rclpy's ParameterException or ValueError raised while the node started.
+        ParameterError, rclpy's ParameterException or ValueError raised while the node started,
+        or the RuntimeError of ``rclpy.init`` refusing the command line.
     node : rclpy.node.Node, optional
         The node (even half-built), whose parameter names and overrides help to name it.
 
@@ -558,4 +576,11 @@ def start_error(err, node=None):
         preferred = getattr(node, '_parameter_overrides', {})
     if isinstance(err, ParamsFileError):
         return ' '.join(str(err).split())
+    rule = _RCL_RULE.search(str(err))
+    if rule:  # rcl could not parse a -p value
+        name = rule['rule'].split(':=', 1)[0].split(':')[-1]
+        return (f'parameter {name}: cannot parse -p {rule["rule"]} (the value is YAML: a '
+                'number, true/false, a string or a list [a, b])')
+    if isinstance(err, RuntimeError):  # rcl refused the command line otherwise
+        return str(err).strip().splitlines()[0]
     return parameter_message(str(err), names, preferred)
