@@ -32,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BEAM = str(ROOT / 'config' / 'scenarios' / 'beam_pid.yaml')
 DOMAIN = BASE_DOMAIN + 4
 CONTROLLER = executable('controller')
+NS = f'/startup{os.getpid()}'  # a namespace of its own: no other controller answers
 LINE = re.compile(r'(?P<node>\w+): error: parameter (?P<name>[\w.]+): (?P<reason>\S.*)')
 
 #: (node, ros arguments, parameter named, words of the reason)
@@ -123,16 +124,17 @@ def test_an_integer_for_a_double_logs_and_diagnostics_on_a_running_controller(tm
     with open(log, 'w') as sink:
         process = subprocess.Popen(CONTROLLER + [
             '--ros-args', '--params-file', str(params), '-p', 'output_limit:=5000',
-            '-p', 'use_sim_time:=true'], env=env(), stdout=sink, stderr=subprocess.STDOUT)
+            '-p', 'use_sim_time:=true', '-r', f'__ns:={NS}'], env=env(), stdout=sink,
+            stderr=subprocess.STDOUT)
     context = Context()
     rclpy.init(context=context, domain_id=DOMAIN)
-    statuses, stamps = [], []
+    statuses = []
     try:
         probe = rclpy.create_node('startup_probe', context=context)
         probe.create_subscription(DiagnosticArray, '/diagnostics',
-                                  lambda msg: (statuses.extend(msg.status),
-                                               stamps.append(msg.header.stamp)), 10)
-        client = AsyncParameterClient(probe, 'controller')
+                                  lambda msg: statuses.extend(
+                                      (msg.header.stamp, s) for s in msg.status), 10)
+        client = AsyncParameterClient(probe, f'{NS}/controller')
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(probe)
 
@@ -158,22 +160,27 @@ def test_an_integer_for_a_double_logs_and_diagnostics_on_a_running_controller(tm
         assert result.successful, result.reason          # an int through the service
         assert get('pid.omega') == (double, 130.0)
         amb = subprocess.run([sys.executable, '-m', 'amb_ros.tools.cli', 'param', 'set',
-                              '/controller', 'pid.zeta', '1', '--timeout', '30'], env=env(),
+                              f'{NS}/controller', 'pid.zeta', '1', '--timeout', '30'],
+                             env=env(),
                              capture_output=True, text=True, timeout=120)
         assert amb.returncode == 0 and 'successful' in amb.stdout, amb.stdout + amb.stderr
         assert get('pid.zeta') == (double, 1.0)
         for name, value in (('output_limit', 1e9), ('law', 'x' * 5000), ('pid.omega', 'fast')):
             (result,) = call(client.set_parameters([Parameter(name, value=value)])).results
             assert not result.successful, name
-        assert wait_for(lambda: any(s.name == 'controller: loop' for s in statuses), 10.0,
-                        spin=spin), [s.name for s in statuses]
-        status = next(s for s in statuses if s.name == 'controller: loop')
+
+        def ours():
+            return [(t, s) for t, s in statuses if {'node': f'{NS}/controller'}.items()
+                    <= {kv.key: kv.value for kv in s.values}.items()]
+
+        assert wait_for(ours, 10.0, spin=spin), [s.name for _, s in statuses]
+        stamp, status = ours()[0]
         values = {kv.key: kv.value for kv in status.values}
-        assert status.hardware_id == 'beam' and values['node'] == '/controller'
+        assert status.name == 'controller: loop' and status.hardware_id == 'beam'
         assert values['active_law'] == 'pid'
         # on sim time with no /clock: still published (a wall timer), stamped with the node's
         # clock, which stands at 0
-        assert stamps and all((t.sec, t.nanosec) == (0, 0) for t in stamps), stamps
+        assert (stamp.sec, stamp.nanosec) == (0, 0), stamp
         probe.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
