@@ -272,10 +272,20 @@ def stage_changes(node, prepare, commit):
         while prepared:
             change, own[0] = prepared.pop()
             commit(change)
+
+    node.add_on_set_parameters_callback(on_set)
+    node.add_post_set_parameters_callback(post_set)
+    log_accepted(node)
+
+
+def log_accepted(node):
+    """Log at info every parameter set the node accepted: ``parameter <name> := <value>``."""
+    logger = node.get_logger()
+
+    def post_set(params):
         for p in params:
             logger.info(f'parameter {p.name} := {shorten(_shown(p.value))}')
 
-    node.add_on_set_parameters_callback(on_set)
     node.add_post_set_parameters_callback(post_set)
 
 
