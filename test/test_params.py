@@ -11,7 +11,8 @@ from amb_ros.core.estimators import EstimatorParams
 from amb_ros.core.laws import LAWS
 from amb_ros.core.params import ParameterError
 from amb_ros.core.plants import PLANTS, PlantParams
-from amb_ros.core.scenario import Scenario, list_scenarios, parse_value, scenario_dir
+from amb_ros.core.scenario import (Scenario, list_scenarios, parse_params_file,
+                                   parse_value, scenario_dir)
 
 REQUIRED = ['baloh_beam_sum_startup', 'baloh_beam_product_startup', 'baloh_beam_sum_sine',
             'baloh_beam_product_sine', 'queiroz_disk_backstepping', 'mouille_shaft_inversion',
@@ -44,7 +45,8 @@ def test_scenario_floats_are_written_as_floats(path):
               'controller': _float_fields(ControllerParams),
               'disturbance': _float_fields(DisturbanceParams)}
     rig_floats = _float_fields(plant.Rig)
-    for node, section in data.items():
+    for key, section in data.items():
+        node = key.rsplit('/', 1)[-1]  # /**/plant -> plant
         values = section['ros__parameters']
         for key, value in values.items():
             if key == 'rig':
@@ -85,3 +87,36 @@ def test_override_typing_follows_ros():
     assert scenario.controller_params()[1]['pid']['omega'] == 120.0
     with pytest.raises(ParameterError, match='form node.param'):
         scenario.override(['initial_position=1'])
+
+
+@pytest.mark.parametrize('name', ['beam_pid', 'baloh_beam_product_sine'])
+def test_the_old_plain_sections_load_as_the_wildcard_ones(name):
+    """A scenario written with plain ``plant:`` sections gives the same rig, in any namespace."""
+    text = (scenario_dir() / f'{name}.yaml').read_text()
+    assert '\n/**/plant:' in text
+    plain = Scenario(name, parse_params_file(text.replace('\n/**/', '\n')))
+    assert plain.plain_sections() and not Scenario.load(name).plain_sections()
+    for namespace in ('/', '/rig2'):
+        new = Scenario.load(name, namespace)
+        plain.in_namespace(namespace)
+        assert plain.plant_options() == new.plant_options()
+        assert plain.controller_params() == new.controller_params()
+        assert plain.estimator_params() == new.estimator_params()
+        assert plain.disturbance_params() == new.disturbance_params()
+        assert (plain.model(), plain.rate_hz(), plain.duration(), plain.rig()) == (
+            new.model(), new.rate_hz(), new.duration(), new.rig())
+    plant = yaml.safe_load(text)['/**/plant']['ros__parameters']
+    assert new.plant_options().v_max == plant.get('v_max', PlantParams().v_max)
+
+
+def test_overrides_keep_their_meaning_under_the_wildcard_sections():
+    scenario = Scenario.load('beam_pid', 'rig1').override(['/**.rate_hz:=2000.0',
+                                                           'plant.v_max:=20.0',
+                                                           'controller.pid.omega:=120.0'])
+    assert scenario.rate_hz() == 2000.0
+    assert scenario.params('controller')['rate_hz'] == 2000.0
+    assert scenario.plant_options().v_max == 20.0
+    assert scenario.controller_params()[1]['pid']['omega'] == 120.0
+    assert scenario.controller_params()[1]['pid']['voltage_limit'] == 50.0  # the file's, kept
+    with pytest.raises(ParameterError, match='unknown node'):
+        scenario.override(['/rig1/plant.v_max:=1.0'])

@@ -1,11 +1,20 @@
 """
 Scenario files: ROS 2 params files with a section per node plus the shared ``/**`` section.
 
-``config/scenarios/<name>.yaml`` works unchanged with ``--ros-args --params-file``. Shared keys
-(``model``, ``rate_hz``, ``timing``, ``run_duration``, ``rig``) sit under ``/**`` so every node
-builds the same rig; node sections override them. The first comment line is the one-line
-description that ``amb scenarios`` prints. Overrides use the ``-p node.param:=value`` syntax of
-``ros2 run`` with ROS value typing (``2e-5`` is a double, ``[1, 2]`` an array).
+``config/scenarios/<name>.yaml`` works unchanged with ``--ros-args --params-file``, under any
+namespace: shared keys (``model``, ``rate_hz``, ``timing``, ``run_duration``, ``rig``) sit under
+``/**`` so every node builds the same rig, and the node sections are ``/**/plant``,
+``/**/controller``, ... (a node of that name in any namespace). The first comment line is the
+one-line description that ``amb scenarios`` prints. Overrides use the ``-p node.param:=value``
+syntax of ``ros2 run`` with ROS value typing (``2e-5`` is a double, ``[1, 2]`` an array).
+
+Which sections a node gets follows rcl (a node's parameters at start-up): a section name is a
+fully qualified node name (a leading ``/`` implied) in which the token ``*`` stands for one name
+and ``**`` for any number of namespace levels; every section that matches the node's full name
+applies, in file order, a later value overriding an earlier one (per parameter, nested names
+joined with dots). The old form, a plain ``plant:`` section, is read as the node's own section
+wherever the rig runs (rcl applies it to ``/plant`` only; ``amb run`` writes the resolved
+parameters of every node, so it applies there under a namespace too).
 """
 
 import copy
@@ -25,6 +34,89 @@ from .plants import PLANTS, PlantParams
 
 NODES = ('plant', 'flux_estimator', 'controller', 'disturbance', 'recorder')
 SHARED = ('model', 'rate_hz', 'timing', 'run_duration', 'rig')
+ALL_NODES = '/**'   # the section every node reads
+_NAME = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+
+
+def section_key_error(key):
+    """
+    Tell why rcl would refuse ``key`` as a params-file section name (None when valid).
+
+    A section name is ``/``-separated tokens (a leading ``/`` optional), each a ROS name
+    (letters, digits, ``_``, not starting with a digit) or the wildcard ``*`` or ``**``.
+    """
+    if not isinstance(key, str) or not key.strip('/'):
+        return 'a section name must name a node (e.g. /**/plant)'
+    for token in (key[1:] if key.startswith('/') else key).split('/'):
+        if token in ('*', '**'):
+            continue
+        if not token:
+            return 'empty name token (a repeated or trailing /)'
+        if not _NAME.fullmatch(token):
+            return (f'token {token!r} is not a ROS name (letters, digits and _, not starting '
+                    'with a digit) nor * or **')
+    return None
+
+
+def section_matches(key, node):
+    """
+    Tell whether the params-file section ``key`` applies to the node of full name ``node``.
+
+    rclpy's rule (``_populate_node_parameters_from_rcl_params``): a leading ``/`` is implied,
+    every ``/*`` stands for one ``/name`` level (so ``/**``, a ``/*`` repeated, for any number
+    of levels, none included), and the whole name must match. ``/**`` applies to
+    every node, ``/**/plant`` to ``plant`` in any namespace, ``/*/plant`` to ``plant`` one level
+    down (``/rig1/plant``, not ``/plant``), ``plant`` to ``/plant`` only.
+
+    Parameters
+    ----------
+    key : str
+        Section name (validated by ``section_key_error``; an invalid one never matches).
+    node : str
+        Fully qualified node name, e.g. ``/rig1/plant``.
+
+    """
+    if section_key_error(key) is not None:
+        return False
+    pattern = (key if key.startswith('/') else '/' + key).replace('/*', r'(/\w+)')
+    return re.fullmatch(pattern, node, re.ASCII) is not None
+
+
+def normalize_namespace(namespace):
+    """
+    Return ``namespace`` as an absolute ROS namespace (``rig1`` -> ``/rig1``, None -> ``/``).
+
+    Raises
+    ------
+    ParameterError
+        A token that is not a ROS name (``rig-1``, ``1rig``, ``a//b``).
+
+    """
+    text = (namespace or '/').strip()
+    if text in ('', '/'):
+        return '/'
+    tokens = text.strip('/').split('/') if text.strip('/') else []
+    for token in tokens:
+        if not _NAME.fullmatch(token):
+            raise ParameterError(f'namespace {namespace!r}: {token!r} is not a ROS name '
+                                 '(letters, digits and _, not starting with a digit)')
+    return '/' + '/'.join(tokens)
+
+
+def node_fqn(node, namespace='/'):
+    """Full name of node ``node`` in ``namespace`` (``/rig1/plant``; ``/plant`` at the root)."""
+    namespace = normalize_namespace(namespace)
+    return f'{namespace.rstrip("/")}/{node}'
+
+
+def merge_params(target, tree):
+    """Overlay the parameter tree ``tree`` on ``target`` per leaf (as rcl's dotted names)."""
+    for key, value in tree.items():
+        if isinstance(value, dict) and isinstance(target.get(key), dict):
+            merge_params(target[key], value)
+        else:
+            target[key] = copy.deepcopy(value)
+    return target
 
 
 @dataclass(frozen=True)
@@ -126,6 +218,9 @@ def parse_params_file(text, path='params file'):
                 section.get('ros__parameters', {}), dict):
             raise ParameterError(f'{path}: section {node!r} is not of the form '
                                  f'{{ros__parameters: {{name: value}}}}')
+        why = section_key_error(node)
+        if why:
+            raise ParameterError(f'{path}: section {node!r} is not a node name: {why}')
     return data
 
 
@@ -152,30 +247,35 @@ def parse_value(text):
 
 class Scenario:
     """
-    A loaded scenario: parameters per node, shared keys merged in.
+    A loaded scenario: the sections of a params file, resolved per node as rcl does.
 
     Parameters
     ----------
     name : str
         Scenario name (file stem).
     data : dict
-        The params-file content.
+        The params-file content (section name -> ``{'ros__parameters': dict}``).
     path : Path, optional
         File it came from.
     description : str
         One-line description.
+    namespace : str
+        Namespace of the rig's nodes (``/`` or ``/rig1``); the typed views are what the
+        nodes of that namespace get.
 
     """
 
-    def __init__(self, name, data, path=None, description=''):
+    def __init__(self, name, data, path=None, description='', namespace='/'):
         self.name = name
         self.path = path
         self.description = description
         self.data = data
+        self.namespace = normalize_namespace(namespace)
+        self.overrides = []  # [(node or '/**', [names], value)] in the order given
 
     @classmethod
-    def load(cls, name_or_path):
-        """Load by name (from ``scenario_dir()``) or by path."""
+    def load(cls, name_or_path, namespace='/'):
+        """Load by name (from ``scenario_dir()``) or by path, for a rig in ``namespace``."""
         path = Path(name_or_path)
         if not path.suffix:
             path = scenario_dir() / f'{name_or_path}.yaml'
@@ -189,29 +289,98 @@ class Scenario:
         first = text.splitlines()[0] if text else ''
         description = first.lstrip('#').strip() if first.startswith('#') else ''
         data = parse_params_file(text, path)
-        return cls(path.stem, data, path, description)
+        return cls(path.stem, data, path, description, namespace)
 
-    def section(self, node):
-        """Return a copy of a node section's ``ros__parameters``, without shared keys."""
-        return copy.deepcopy((self.data.get(node) or {}).get('ros__parameters', {}))
+    def in_namespace(self, namespace):
+        """Set the rig's namespace (``rig1`` or ``/rig1``); return the scenario."""
+        self.namespace = normalize_namespace(namespace)
+        return self
+
+    def sections(self, node, namespace=None):
+        """
+        Names of the sections that apply to ``node``, in file order (the order rcl applies).
+
+        Parameters
+        ----------
+        node : str
+            Node name (``plant``, ``controller``, ...).
+        namespace : str, optional
+            Its namespace (default: the scenario's).
+
+        Returns
+        -------
+        list of str
+            Every section whose name matches the node's full name by rcl's rule
+            (``section_matches``), and a plain section named ``node`` (the old form) in any
+            namespace.
+
+        """
+        fqn = node_fqn(node, self.namespace if namespace is None else namespace)
+        return [key for key in self.data
+                if key == node or section_matches(str(key), fqn)]
+
+    def plain_sections(self):
+        """Names of the old-form sections (``plant:``): rcl applies them to ``/plant`` only."""
+        return [key for key in self.data if isinstance(key, str) and '/' not in key
+                and '*' not in key]
+
+    def _section(self, key):
+        return (self.data.get(key) or {}).get('ros__parameters', {}) or {}
+
+    def _apply_overrides(self, merged, nodes):
+        for target in (ALL_NODES, *nodes):  # a node's own override over an all-nodes one
+            for who, names, value in self.overrides:
+                if who != target:
+                    continue
+                tree = merged
+                for name in names[:-1]:
+                    if not isinstance(tree.get(name), dict):
+                        tree[name] = {}
+                    tree = tree[name]
+                tree[names[-1]] = copy.deepcopy(value)
+        return merged
+
+    def section(self, node, namespace=None):
+        """Parameters the node's own sections give (every matching one but ``/**``)."""
+        merged = {}
+        for key in self.sections(node, namespace):
+            if key != ALL_NODES:
+                merge_params(merged, self._section(key))
+        return self._apply_overrides(merged, (node,))
 
     def shared(self):
-        """Return the shared ``/**`` parameters."""
-        return copy.deepcopy((self.data.get('/**') or {}).get('ros__parameters', {}))
+        """Return the shared ``/**`` parameters (with the ``/**.name:=value`` overrides)."""
+        merged = merge_params({}, self._section(ALL_NODES))
+        return self._apply_overrides(merged, ())
 
-    def params(self, node):
-        """Shared keys overlaid by the node's own section."""
-        merged = self.shared()
-        for key, value in self.section(node).items():
-            if isinstance(value, dict) and isinstance(merged.get(key), dict):
-                merged[key].update(value)
-            else:
-                merged[key] = value
-        return merged
+    def params(self, node, namespace=None):
+        """
+        Parameters node ``node`` starts with: its sections merged in file order, then overrides.
+
+        Parameters
+        ----------
+        node : str
+            Node name.
+        namespace : str, optional
+            Its namespace (default: the scenario's).
+
+        Returns
+        -------
+        dict
+            Nested parameter tree (``{'pid': {'omega': 150.0}, ...}``).
+
+        """
+        merged = {}
+        for key in self.sections(node, namespace):
+            merge_params(merged, self._section(key))
+        return self._apply_overrides(merged, (node,))
 
     def override(self, assignments):
         """
         Apply ``node.param:=value`` overrides (``rig.x`` and ``law.gain`` nest).
+
+        ``/**.param:=value`` applies to every node; a node's own override wins over it, and
+        a later one over an earlier one of the same node.
 
         Raises
         ------
@@ -224,19 +393,18 @@ class Scenario:
                 raise ParameterError(f'override {item!r} is not of the form node.param:=value')
             key, value = item.split(':=', 1)
             node, *names = key.split('.')
-            if node not in NODES and node != '/**':
+            if node not in NODES and node != ALL_NODES:
                 raise ParameterError(f'unknown node {node!r} in {item!r}; nodes: '
                                      f'{", ".join(NODES)}')
-            target = self.data.setdefault(node, {}).setdefault('ros__parameters', {})
-            for name in names[:-1]:
-                target = target.setdefault(name, {})
-            target[names[-1]] = parse_value(value)
+            if not all(names):
+                raise ParameterError(f'override {item!r} has an empty parameter name')
+            self.overrides.append((node, names, parse_value(value)))
         return self
 
     # -- typed views -----------------------------------------------------------------------
     def model(self):
         """Rig name (validated)."""
-        name = self.shared().get('model', self.section('plant').get('model'))
+        name = self.params('plant').get('model')
         lookup(PLANTS, name, 'plant model')
         return name
 
@@ -256,7 +424,7 @@ class Scenario:
 
     def duration(self):
         """Return the default run length [s]."""
-        return float(self.shared().get('run_duration', 1.0))
+        return float(self.params('plant').get('run_duration', 1.0))
 
     def rig(self, node='plant'):
         """Rig constant overrides as seen by a node."""

@@ -289,7 +289,13 @@ def build_parser():
             p.add_argument('--timing', choices=('realtime', 'lockstep'),
                            help='plant paced by the wall clock, or waiting for every '
                                 'voltage (default: the scenario\'s)')
-            p.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: a free one)')
+            p.add_argument('--domain', type=int,
+                           help='ROS_DOMAIN_ID (default: a free one); with --namespace it may '
+                                'hold other rigs, and is refused only when nodes of the same '
+                                'namespace are on it')
+            p.add_argument('--namespace', metavar='NS',
+                           help='run the rig as /NS/<node> (-r __ns:=/NS) on its own clock '
+                                '(-r /clock:=/NS/clock), beside other rigs on one domain')
         p.set_defaults(func=func)
 
     p = sub.add_parser('analyze', help='metrics of bags, side by side',

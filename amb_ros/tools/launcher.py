@@ -4,6 +4,10 @@
 Each process is exactly the executable ``ros2 run amb_ros <name>`` starts, with the scenario
 as its params file, on an isolated ROS domain (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``)
 that is checked to be unused first (no node discovered on it within ``DOMAIN_PROBE_S``).
+With a namespace (``amb run --namespace rig1``) every node runs as ``/rig1/<name>``
+(``-r __ns:=/rig1``) on its own ``/rig1/clock`` (``-r /clock:=/rig1/clock``), so rigs side by
+side on one domain neither share topics nor follow each other's lockstep clock; a domain given
+with ``--domain`` is then refused only when it holds nodes of the same namespace.
 Stop order: plant, disturbance, controller, flux estimator, recorder (the recorder last, so it
 keeps every message), each with SIGINT and a bounded wait. Every node runs in its own process
 group, so the terminal's Ctrl-C reaches ``amb run`` alone, which then stops them in that order
@@ -27,7 +31,7 @@ import yaml
 
 from ..core.bag.reader import read_bag
 from ..core.params import ParameterError
-from ..core.scenario import Scenario
+from ..core.scenario import NODES, Scenario, node_fqn, normalize_namespace
 
 START_ORDER = ('recorder', 'controller', 'flux_estimator', 'disturbance', 'plant')
 STOP_ORDER = ('plant', 'disturbance', 'controller', 'flux_estimator', 'recorder')
@@ -55,7 +59,7 @@ def isolated_env(domain=None):
     return env
 
 
-def domain_nodes(domain, wait=DOMAIN_PROBE_S):
+def domain_nodes(domain, wait=DOMAIN_PROBE_S, namespace=None):
     """
     Names of the nodes discovered on a ROS domain (localhost discovery) within ``wait``.
 
@@ -65,11 +69,13 @@ def domain_nodes(domain, wait=DOMAIN_PROBE_S):
         ROS_DOMAIN_ID to watch.
     wait : float
         Longest watch [s]; it returns as soon as a node is seen.
+    namespace : str, optional
+        Count only the nodes of this namespace (``/rig1``; not those below it).
 
     Returns
     -------
     list of str
-        Empty when the domain is unused.
+        Empty when the domain (or the namespace on it) is unused.
 
     """
     import rclpy
@@ -85,10 +91,11 @@ def domain_nodes(domain, wait=DOMAIN_PROBE_S):
                                   start_parameter_services=False, enable_rosout=False)
         deadline = time.monotonic() + wait
         names = []
+        wanted = None if namespace is None else normalize_namespace(namespace)
         while not names and time.monotonic() < deadline:
             time.sleep(0.05)
-            names = sorted(n for n, _ in probe.get_node_names_and_namespaces()
-                           if n != 'amb_run_domain_probe')
+            names = sorted(n for n, ns in probe.get_node_names_and_namespaces()
+                           if n != 'amb_run_domain_probe' and wanted in (None, ns))
         probe.destroy_node()
         return names
     finally:
@@ -99,7 +106,7 @@ def domain_nodes(domain, wait=DOMAIN_PROBE_S):
             os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = saved
 
 
-def free_domain(domain=None, probe=domain_nodes, rng=random):
+def free_domain(domain=None, probe=domain_nodes, rng=random, namespace=None):
     """
     Return a ROS domain with no node on it: ``domain`` if given, else a random one.
 
@@ -108,23 +115,36 @@ def free_domain(domain=None, probe=domain_nodes, rng=random):
     domain : int, optional
         The requested domain (refused when in use).
     probe : callable
-        ``probe(domain) -> list of node names`` (``domain_nodes``).
+        ``probe(domain) -> list of node names`` (``domain_nodes``); with a namespace it is
+        called as ``probe(domain, namespace=namespace)``.
     rng : random.Random
         Source of the random domains.
+    namespace : str, optional
+        The run's namespace: a requested domain is then refused only when nodes of this
+        namespace are on it (another rig's nodes may share the domain). A random domain is
+        always a free one.
 
     Raises
     ------
     ParameterError
-        The requested domain is in use, or every random one tried was.
+        The requested domain is in use (by the namespace), or every random one tried was.
 
     """
     if domain is not None:
         if not 0 <= int(domain) <= 232:
             raise ParameterError(f'ROS_DOMAIN_ID {domain} is outside 0..232')
-        names = probe(int(domain))
-        if names:
-            raise ParameterError(f'ROS_DOMAIN_ID {domain} is in use (nodes: '
-                                 f'{", ".join(names[:5])}); choose another --domain')
+        if namespace is None or normalize_namespace(namespace) == '/':
+            names = probe(int(domain))
+            if names:
+                raise ParameterError(f'ROS_DOMAIN_ID {domain} is in use (nodes: '
+                                     f'{", ".join(names[:5])}); choose another --domain')
+        else:
+            namespace = normalize_namespace(namespace)
+            names = probe(int(domain), namespace=namespace)
+            if names:
+                raise ParameterError(f'ROS_DOMAIN_ID {domain} already has nodes in '
+                                     f'{namespace} ({", ".join(names[:5])}); choose another '
+                                     '--namespace or --domain')
         return int(domain)
     tried = []
     for _ in range(DOMAIN_TRIES):
@@ -149,7 +169,21 @@ def _child_setup(parent):
         os.kill(os.getpid(), signal.SIGTERM)
 
 
-def spawn(name, params, env, log):
+def namespace_args(namespace=None):
+    """
+    ROS arguments that put a node in ``namespace`` with the rig's own clock.
+
+    ``-r __ns:=/rig1`` moves the node and its relative topics (``sensors`` becomes
+    ``/rig1/sensors``); ``-r /clock:=/rig1/clock`` moves the absolute ``/clock`` the lockstep
+    plant publishes and every sim-time node follows. Nothing at the root namespace.
+    """
+    namespace = normalize_namespace(namespace)
+    if namespace == '/':
+        return []
+    return ['-r', f'__ns:={namespace}', '-r', f'/clock:={namespace}/clock']
+
+
+def spawn(name, params, env, log, namespace=None):
     """
     Start node ``name`` with the params file; own process group, dies with this process.
 
@@ -163,18 +197,43 @@ def spawn(name, params, env, log):
         Its environment (``isolated_env``).
     log : file
         Where its stdout and stderr go.
+    namespace : str, optional
+        The rig's namespace (``namespace_args``).
 
     """
     parent = os.getpid()
     env = dict(env, AMB_RUN_PARENT=str(parent), AMB_RUN_PARAMS=str(params))
-    return subprocess.Popen(executable(name) + ['--ros-args', '--params-file', str(params)],
+    return subprocess.Popen(executable(name) + ['--ros-args', '--params-file', str(params)]
+                            + namespace_args(namespace),
                             env=env, stdout=log, stderr=subprocess.STDOUT,
                             preexec_fn=lambda: _child_setup(parent))
 
 
-def params_file(scenario, timing, duration, bag, storage):
+def params_file(scenario, timing, duration, bag, storage, namespace=None):
     """
     Write the scenario (overrides applied) as a ROS params file for this run.
+
+    One section per node, named by its full name (``/plant``, or ``/rig1/plant`` in a
+    namespace), holding what the scenario gives that node (``Scenario.params``: its matching
+    sections merged in file order, the overrides last) and this run's settings: the timing,
+    the plant's lockstep protocol and sample count, ``use_sim_time`` on every node but the
+    plant in lockstep (the recorder too: it stamps the bag from the rig's clock), the
+    recorder's bag.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Loaded, overridden scenario.
+    timing : str
+        ``lockstep`` or ``realtime``.
+    duration : float
+        Run length [s] of rig time (0 in realtime: until stopped).
+    bag : Path
+        Bag folder for the recorder.
+    storage : str
+        ``mcap`` or ``sqlite3``.
+    namespace : str, optional
+        The rig's namespace (default: the scenario's).
 
     Returns
     -------
@@ -182,23 +241,24 @@ def params_file(scenario, timing, duration, bag, storage):
         A temporary YAML file.
 
     """
-    data = {k: {'ros__parameters': dict(v.get('ros__parameters', {}))}
-            for k, v in scenario.data.items()}
-    shared = data.setdefault('/**', {'ros__parameters': {}})['ros__parameters']
-    shared['timing'] = timing
-    shared.pop('run_duration', None)
+    namespace = scenario.namespace if namespace is None else normalize_namespace(namespace)
     rate = scenario.rate_hz()
-    plant = data.setdefault('plant', {'ros__parameters': {}})['ros__parameters']
+    nodes = {}
+    for node in NODES:
+        values = scenario.params(node, namespace)
+        values.pop('run_duration', None)
+        values['timing'] = timing
+        if timing == 'lockstep' and node != 'plant':
+            values['use_sim_time'] = True
+        nodes[node] = values
+    plant = nodes['plant']
     plant['expected_subscribers'] = 3
     plant['wait_for_disturbance'] = True
     if timing == 'lockstep' or duration > 0.0:  # realtime too: counted from the first sample
         plant['run_steps'] = int(round(duration * rate))
-    if timing == 'lockstep':
-        for node in ('flux_estimator', 'controller', 'disturbance', 'recorder'):
-            data.setdefault(node, {'ros__parameters': {}})['ros__parameters'][
-                'use_sim_time'] = True
-    recorder = data.setdefault('recorder', {'ros__parameters': {}})['ros__parameters']
-    recorder.update(path=str(bag), storage=storage)
+    nodes['recorder'].update(path=str(bag), storage=storage)
+    data = {node_fqn(node, namespace): {'ros__parameters': values}
+            for node, values in nodes.items()}
     handle = tempfile.NamedTemporaryFile('w', suffix='.yaml', prefix='amb_run_', delete=False)
     yaml.safe_dump(data, handle, default_flow_style=None)
     handle.close()
@@ -218,14 +278,21 @@ def stop(process, timeout=5.0):
 
 
 def annotate_bag(bag, scenario, timing, overrides=()):
-    """Add the run's model, scenario, timing, rig, supply and overrides to the custom data."""
+    """
+    Add the run's model, scenario, timing, rig, supply and overrides to the custom data.
+
+    A namespaced run also records its namespace (``amb_ros.namespace``, e.g. ``"/rig1"``).
+    """
     meta = Path(bag) / 'metadata.yaml'
     info = yaml.safe_load(meta.read_text())
     custom = info['rosbag2_bagfile_information'].setdefault('custom_data', {}) or {}
-    for key, value in {'model': scenario.model(), 'scenario': scenario.name,
-                       'rate_hz': scenario.rate_hz(), 'rig': scenario.rig('plant'),
-                       'v_max': scenario.plant_options().v_max, 'timing': timing,
-                       'source': 'amb run', 'overrides': list(overrides)}.items():
+    values = {'model': scenario.model(), 'scenario': scenario.name,
+              'rate_hz': scenario.rate_hz(), 'rig': scenario.rig('plant'),
+              'v_max': scenario.plant_options().v_max, 'timing': timing,
+              'source': 'amb run', 'overrides': list(overrides)}
+    if scenario.namespace != '/':
+        values['namespace'] = scenario.namespace
+    for key, value in values.items():
         custom[f'amb_ros.{key}'] = json.dumps(value)
     info['rosbag2_bagfile_information']['custom_data'] = custom
     meta.write_text(yaml.safe_dump(info))
@@ -233,7 +300,10 @@ def annotate_bag(bag, scenario, timing, overrides=()):
 
 def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, log_dir=None):
     """
-    Start the five nodes; return ``(processes, env, params path)``.
+    Start the five nodes; return ``(processes, env, params path, log folder)``.
+
+    The nodes run in the scenario's namespace (``Scenario.in_namespace``; at the root by
+    default), each with ``namespace_args``.
 
     Parameters
     ----------
@@ -248,21 +318,23 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
     storage : str
         ``mcap`` or ``sqlite3``.
     domain : int, optional
-        ROS_DOMAIN_ID (default: a random one in 100..200).
+        ROS_DOMAIN_ID (default: a random free one in 100..200). In a namespace, a given
+        domain may hold other rigs; it is refused when it has nodes of the same namespace.
     log_dir : Path, optional
         Folder of the node logs (default: a new temporary folder).
 
     """
     from ..core.warmup import compile_kernels
     compile_kernels(stretch=False)  # the nodes then load the cache instead of compiling
-    env = isolated_env(free_domain(domain))
-    params = params_file(scenario, timing, duration, bag, storage)
+    namespace = scenario.namespace
+    env = isolated_env(free_domain(domain, namespace=namespace))
+    params = params_file(scenario, timing, duration, bag, storage, namespace)
     processes = {}
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='amb_run_logs_'))
     try:
         for name in START_ORDER:
             with open(log_dir / f'{name}.log', 'w') as log:
-                processes[name] = spawn(name, params, env, log)
+                processes[name] = spawn(name, params, env, log, namespace)
     except BaseException:
         for process in processes.values():
             stop(process)
@@ -274,11 +346,18 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
 def run_network(args):
     """Run a scenario as a node network, then analyze and plot the bag."""
     from .cli import report
-    scenario = Scenario.load(args.scenario).override(args.param).validate()
+    namespace = normalize_namespace(getattr(args, 'namespace', None))
+    scenario = Scenario.load(args.scenario, namespace).override(args.param).validate()
     timing = args.timing or scenario.timing()
     duration = args.duration or scenario.duration()
+    rig = '' if namespace == '/' else namespace.strip('/').replace('/', '_') + '_'
     bag = Path(args.bag) if args.bag else Path('runs') / (
-        f'{scenario.name}_{timing}_{time.strftime("%Y%m%d-%H%M%S")}')
+        f'{scenario.name}_{rig}{timing}_{time.strftime("%Y%m%d-%H%M%S")}')
+    plain = scenario.plain_sections()
+    if namespace != '/' and plain:
+        print(f'amb run: note: {scenario.name} has plain node sections ({", ".join(plain)}); '
+              f'they apply here, but a node started by hand in {namespace} ignores them '
+              f'(write them as /**/{plain[0]})', file=sys.stderr)
     if bag.exists():
         raise ValueError(f'bag {bag} already exists')
     try:
@@ -289,7 +368,8 @@ def run_network(args):
         return 130
     interrupted = False
     try:
-        print(f'amb run: {scenario.name} ({timing}, {duration:g} s) on ROS_DOMAIN_ID '
+        where = '' if namespace == '/' else f' in {namespace}'
+        print(f'amb run: {scenario.name} ({timing}, {duration:g} s){where} on ROS_DOMAIN_ID '
               f'{env["ROS_DOMAIN_ID"]}; logs in {log_dir}', file=sys.stderr)
         plant = processes['plant']
         if timing == 'lockstep':

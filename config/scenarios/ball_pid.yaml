@@ -4,7 +4,7 @@
     model: ball
     rate_hz: 10000.0
     run_duration: 1.5
-plant:
+/**/plant:
   ros__parameters:
     initial_position: [0.02]
     v_max: 30.0
@@ -14,7 +14,7 @@ plant:
     quant_position: 1.0e-7
     quant_current: 1.0e-3
     computation_delay: true
-controller:
+/**/controller:
   ros__parameters:
     law: pid
     setpoint: [0.01]
@@ -22,7 +22,7 @@ controller:
       omega: 40.0
       integral_time: 0.2
       voltage_limit: 30.0
-disturbance:
+/**/disturbance:
   ros__parameters:
     kind: step
     channel: force.x

@@ -4,7 +4,7 @@
     model: ball
     rate_hz: 1000.0
     run_duration: 60.0
-plant:
+/**/plant:
   ros__parameters:
     initial_position: [0.02]
     v_max: 30.0
@@ -15,7 +15,7 @@ plant:
     quant_current: 1.0e-3
     computation_delay: true
     watchdog_ms: 100.0
-controller:
+/**/controller:
   ros__parameters:
     law: pid
     setpoint: [0.01]
@@ -24,7 +24,7 @@ controller:
       integral_time: 0.2
       current_bandwidth: 400.0
       voltage_limit: 30.0
-disturbance:
+/**/disturbance:
   ros__parameters:
     kind: step
     channel: force.x

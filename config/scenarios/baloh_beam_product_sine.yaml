@@ -4,18 +4,18 @@
     model: beam
     rate_hz: 10000.0
     run_duration: 1.5
-plant:
+/**/plant:
   ros__parameters:
     initial_flux: [0.0, 0.0]
-flux_estimator:
+/**/flux_estimator:
   ros__parameters:
     method: algebraic
-controller:
+/**/controller:
   ros__parameters:
     law: fl_flux_product
     fl_flux_product:
       epsilon: 1.0e-4
-disturbance:
+/**/disturbance:
   ros__parameters:
     kind: sine
     channel: torque.z

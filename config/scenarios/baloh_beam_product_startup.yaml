@@ -4,14 +4,14 @@
     model: beam
     rate_hz: 10000.0
     run_duration: 0.3
-plant:
+/**/plant:
   ros__parameters:
     initial_position: [-0.008]
     initial_flux: [0.0, 0.0]
-flux_estimator:
+/**/flux_estimator:
   ros__parameters:
     method: algebraic
-controller:
+/**/controller:
   ros__parameters:
     law: fl_flux_product
     fl_flux_product:

@@ -4,7 +4,7 @@
     model: beam
     rate_hz: 10000.0
     run_duration: 1.0
-plant:
+/**/plant:
   ros__parameters:
     initial_position: [-0.008]
     v_max: 50.0
@@ -15,13 +15,13 @@ plant:
     quant_position: 1.0e-7
     quant_current: 1.0e-3
     computation_delay: true
-controller:
+/**/controller:
   ros__parameters:
     law: pid
     pid:
       omega: 150.0
       voltage_limit: 50.0
-disturbance:
+/**/disturbance:
   ros__parameters:
     kind: step
     channel: torque.z

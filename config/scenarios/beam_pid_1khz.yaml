@@ -4,7 +4,7 @@
     model: beam
     rate_hz: 1000.0
     run_duration: 60.0
-plant:
+/**/plant:
   ros__parameters:
     initial_position: [-0.008]
     v_max: 50.0
@@ -16,14 +16,14 @@ plant:
     quant_current: 1.0e-3
     computation_delay: true
     watchdog_ms: 100.0
-controller:
+/**/controller:
   ros__parameters:
     law: pid
     pid:
       omega: 60.0
       current_bandwidth: 300.0
       voltage_limit: 50.0
-disturbance:
+/**/disturbance:
   ros__parameters:
     kind: step
     channel: torque.z

@@ -6,20 +6,20 @@
     run_duration: 0.4
     rig:
       rotor_speed: 500.0
-plant:
+/**/plant:
   ros__parameters:
     amplifier: ideal_force
     v_max: 100.0
     start_at_equilibrium: true
     initial_position: [1.0e-4, -1.0e-4, 2.0e-4, -2.0e-4]
-controller:
+/**/controller:
   ros__parameters:
     law: digital_inversion
     fallback_law: digital_inversion
     digital_inversion:
       actuator: ideal
       supply_voltage: 100.0
-disturbance:
+/**/disturbance:
   ros__parameters:
     kind: step
     channel: force.z

@@ -4,10 +4,10 @@
     model: disk
     rate_hz: 10000.0
     run_duration: 3.0
-plant:
+/**/plant:
   ros__parameters:
     initial_position: [0.0, -0.2e-3]
-controller:
+/**/controller:
   ros__parameters:
     law: backstepping
     setpoint: [0.0, 0.0]

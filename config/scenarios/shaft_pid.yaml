@@ -6,7 +6,7 @@
     run_duration: 1.0
     rig:
       rotor_speed: 500.0
-plant:
+/**/plant:
   ros__parameters:
     initial_position: [0.0, -0.4e-3, 0.0, 0.0]
     v_max: 100.0
@@ -17,12 +17,12 @@ plant:
     quant_position: 1.0e-7
     quant_current: 1.0e-3
     computation_delay: true
-controller:
+/**/controller:
   ros__parameters:
     law: pid
     pid:
       voltage_limit: 100.0
-disturbance:
+/**/disturbance:
   ros__parameters:
     kind: step
     channel: force.z

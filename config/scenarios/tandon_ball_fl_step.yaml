@@ -4,10 +4,10 @@
     model: ball
     rate_hz: 10000.0
     run_duration: 0.5
-plant:
+/**/plant:
   ros__parameters:
     start_at_equilibrium: true
-controller:
+/**/controller:
   ros__parameters:
     law: explicit_fl
     setpoint: [0.01]

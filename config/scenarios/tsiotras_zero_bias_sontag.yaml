@@ -4,12 +4,12 @@
     model: zero_bias
     rate_hz: 10000.0
     run_duration: 0.3
-plant:
+/**/plant:
   ros__parameters:
     unidirectional: true
     initial_position: [0.2e-3]
     initial_flux: [0.0, 0.0]
-controller:
+/**/controller:
   ros__parameters:
     law: clf_sontag
     clf_sontag:
