@@ -1,5 +1,5 @@
 """
-The stamp gate and the bounded stores of ``nodes/sync.py`` (no ROS).
+The stamp gate, the bounded stores and the sample join of ``nodes/sync.py`` (no ROS).
 
 A future stamp is refused and counted and the stream goes on; a backwards jump is refused
 unless it is a restart (followed when the receiver's clock went back too, or after a few
@@ -10,8 +10,8 @@ their size whatever the stamps.
 import numpy as np
 import pytest
 
-from amb_ros.nodes.sync import (AHEAD, NEW, OLD, REPEAT, RESTART, StampGate, StampStore,
-                                check_wrench, clock_is_timebase, injection_bound,
+from amb_ros.nodes.sync import (AHEAD, NEW, OLD, REPEAT, RESTART, SampleJoin, StampGate,
+                                StampStore, check_wrench, clock_is_timebase, injection_bound,
                                 window_gate, wrench_bound)
 
 P = 100_000  # 10 kHz [ns]
@@ -123,3 +123,73 @@ def test_input_bounds():
     assert check_wrench(np.array([0, 0, 0, 0, 0, 1e308]), bound) is not None
     assert check_wrench(np.array([np.nan, 0, 0, 0, 0, 0]), bound) == 'wrench is not finite'
     assert injection_bound() == 1e-2
+
+
+# -- the sample join -------------------------------------------------------------------------
+def pair_needs(stamp):
+    return ('sensors', 'flux')
+
+
+@pytest.mark.parametrize('seed', range(5))
+def test_each_sample_completes_once_with_its_own_parts_in_any_arrival_order(seed):
+    """Property: parts of samples 0..n arrive shuffled within a small window, resends too."""
+    rng = np.random.default_rng(seed)
+    join = SampleJoin({'sensors': 0, 'flux': 0})
+    arrivals = [(name, k) for k in range(300) for name in ('sensors', 'flux')]
+    arrivals += [arrivals[k] for k in rng.integers(0, len(arrivals), 60)]  # resends
+    order = np.argsort([2 * k + rng.uniform(0, 3) for _, k in arrivals], kind='stable')
+    done = []
+    for index in order:
+        name, k = arrivals[index]
+        joined = join.put(name, k * P, (name, k), pair_needs)
+        if joined is not None:
+            stamp, parts = joined
+            assert parts == {'sensors': ('sensors', k), 'flux': ('flux', k)}
+            assert stamp == k * P
+            done.append(k)
+    assert done == sorted(set(done))                 # once each, in order
+    assert done[-1] == 299 and len(done) > 250       # a late part may skip its sample, no more
+
+
+def test_a_part_of_a_completed_or_older_sample_is_not_kept():
+    join = SampleJoin({'sensors': 0, 'flux': 0})
+    join.put('sensors', 5 * P, 's5', pair_needs)
+    assert join.put('flux', 5 * P, 'f5', pair_needs) == (5 * P, {'sensors': 's5', 'flux': 'f5'})
+    assert join.put('flux', 5 * P, 'again', pair_needs) is None
+    assert join.put('sensors', 4 * P, 's4', pair_needs) is None
+    assert join.get('sensors', 4 * P) is None
+
+
+def test_a_part_of_the_previous_sample_serves_the_next():
+    """The estimator: sample k waits for the voltage of k-1, but the first sample does not."""
+    join = SampleJoin({'sensors': 0, 'voltage': -P})
+
+    def needs(stamp):
+        return ('sensors',) if stamp == 0 else ('sensors', 'voltage')
+
+    assert join.put('sensors', 0, 'm0', needs) == (0, {'sensors': 'm0'})
+    assert join.put('sensors', P, 'm1', needs) is None          # held: no voltage of 0 yet
+    assert join.put('voltage', 0, 'v0', needs) == (P, {'sensors': 'm1', 'voltage': 'v0'})
+    assert join.put('voltage', P, 'v1', needs) is None          # sample 2 not in yet
+    assert join.put('sensors', 2 * P, 'm2', needs) == (2 * P, {'sensors': 'm2', 'voltage': 'v1'})
+
+
+def test_the_join_stays_bounded_under_a_flood_of_future_parts():
+    join = SampleJoin({'sensors': 0, 'flux': 0}, size=16)
+    for k in range(40_000):
+        join.put('flux', (k + 10) * P, k, pair_needs)
+    assert len(join.stores['flux']) == 16 and join.dropped == 40_000 - 16
+    join.put('sensors', 40_009 * P, 'm', pair_needs)
+    assert join.done == 40_009 * P
+
+
+def test_a_restart_clears_the_old_timeline_and_completes_the_new_one():
+    join = SampleJoin({'sensors': 0, 'flux': 0})
+    for k in range(100):
+        join.put('sensors', k * P, ('old', k), pair_needs)
+        join.put('flux', k * P, ('old', k), pair_needs)
+    join.put('sensors', 100 * P, ('old', 100), pair_needs)     # never completed
+    join.restart(0, 4 * P, clear=('sensors',))
+    assert join.put('flux', 0, ('new', 0), pair_needs) is None  # old sensors are gone
+    assert join.put('sensors', 0, ('new', 0), pair_needs) == (0, {'sensors': ('new', 0),
+                                                                  'flux': ('new', 0)})

@@ -10,6 +10,7 @@ counted under ``rejected`` and logged (throttled, the reason shortened) and the 
 from rclpy.node import Node
 
 from .diagnostics import Diagnostics, RateMeter
+from .sync import clock_is_timebase
 from ..core.wire import BadMessage
 
 #: Longest reason logged for a refused message (its text may come from anyone on the domain).
@@ -42,6 +43,23 @@ class AmbNode(Node):
         self.exit_code = 0      # ... and exits with this
         self.rate = RateMeter()
         self.diagnostics = None
+        self.trust_clock = False  # the node's clock is the stamps' timebase (follow_clock)
+
+    def follow_clock(self, timing):
+        """Judge stamps against the node's clock when it is their timebase in ``timing``."""
+        self.trust_clock = clock_is_timebase(timing, self.get_parameter('use_sim_time').value)
+
+    def clock_ns(self):
+        """
+        Return the node's clock [ns] when it is the stamps' timebase, else None.
+
+        A sim-time clock that has not received ``/clock`` yet reads 0: no timebase yet (a node
+        started into a running lockstep loop would otherwise refuse its present as far ahead).
+        """
+        if not self.trust_clock:
+            return None
+        now = self.get_clock().now().nanoseconds
+        return now if now > 0 else None
 
     def start_diagnostics(self):
         """Publish ``status()`` on ``/diagnostics`` from now on."""

@@ -26,8 +26,7 @@ from ..core.laws import LAWS, laws_for
 from ..core.signals import FluxEstimate, Measurement
 from ..core.simulation import state_names
 from ..core.wire import JointWire
-from .sync import (ACCEPTED, AHEAD, REPEAT, RESTART, StampStore, clock_is_timebase,
-                   window_gate)
+from .sync import ACCEPTED, AHEAD, REPEAT, RESTART, SampleJoin, window_gate
 
 
 class ControllerNode(AmbNode):
@@ -42,11 +41,8 @@ class ControllerNode(AmbNode):
                  for name in laws_for(model)}
         self.core = ControllerCore(self.plant, params, gains, 1.0 / rate)
         self.gate = window_gate(self.timing, int(round(1e9 / rate)))
-        self.trust_clock = clock_is_timebase(self.timing,
-                                             self.get_parameter('use_sim_time').value)
-        self.sensors = StampStore()
-        self.fluxes = StampStore()
-        self.last_stamp = -1      # the sample computed last [ns]
+        self.follow_clock(self.timing)
+        self.join = SampleJoin({'sensors': 0, 'flux': 0})  # flux k pairs with sensors k
         self.t0 = None
         self.last_voltage = None
         self.state_names = state_names(model)
@@ -80,17 +76,13 @@ class ControllerNode(AmbNode):
                                    (c.chosen, c.fallback, *(c.shadows or ())) if law]
         return any(law.NEEDS_FLUX for law in laws)
 
-    def now(self):
-        """Return the node's clock [ns] when it is the stamps' timebase, else None."""
-        return self.get_clock().now().nanoseconds if self.trust_clock else None
-
     def on_sensors(self, data):
         taken = self.take(self.wires[T.SENSORS], data, 'sensors')
         if taken is None:
             return
         stamp, (gaps, rates, currents) = taken
-        verdict = self.gate.check(stamp, self.now())
-        if verdict == REPEAT and stamp == self.last_stamp:
+        verdict = self.gate.check(stamp, self.clock_ns())
+        if verdict == REPEAT and stamp == self.join.done:
             if self.last_voltage is not None:
                 self.pub_voltage.publish(self.last_voltage)  # a resend: the same answer
             return
@@ -102,17 +94,14 @@ class ControllerNode(AmbNode):
             return
         if self.t0 is None:  # the law's time runs from the first sample (realtime stamps
             self.t0 = stamp  # are wall-clock; lockstep starts at 0 either way)
-        self.sensors.put(stamp, Measurement(stamp, gaps, rates, currents))
-        self.try_compute(stamp)
+        self.compute(self.join.put('sensors', stamp, Measurement(stamp, gaps, rates, currents),
+                                   self.needs))
 
     def restart(self, stamp):
         """Follow a restarted plant: its first sample ``stamp`` [ns] starts the law afresh."""
         self.get_logger().warn(f'the sensor stamps went back to {stamp} ns: plant restart '
                                f'followed, the law reset', throttle_duration_sec=1.0)
-        self.sensors.clear()
-        window = self.gate.window_ns
-        self.fluxes.discard(lambda s: s > stamp + window)  # the old timeline's
-        self.last_stamp = stamp - 1
+        self.join.restart(stamp, self.gate.window_ns, clear=('sensors',))
         self.last_voltage = None
         self.t0 = None
         self.core.reset_active = True
@@ -122,29 +111,24 @@ class ControllerNode(AmbNode):
         if taken is None:
             return
         stamp, (flux, force) = taken
-        if stamp <= self.last_stamp:
-            return
-        present = self.gate.present(self.now())
+        present = self.gate.present(self.clock_ns())
         if present is not None and stamp > present + self.gate.window_ns:
             self.gate.counts['stamp_ahead'] += 1
             self.get_logger().warn(f'flux stamped {stamp} ns refused ({AHEAD}: present '
                                    f'{present} ns)', throttle_duration_sec=1.0)
             return
-        self.fluxes.put(stamp, FluxEstimate(stamp, flux, force))
-        self.try_compute(stamp)
+        self.compute(self.join.put('flux', stamp, FluxEstimate(stamp, flux, force), self.needs))
 
-    def try_compute(self, stamp):
-        meas = self.sensors.get(stamp)
-        flux = self.fluxes.get(stamp)
-        if meas is None or (flux is None and self.needs_flux()):
-            return
-        self.last_stamp = stamp
-        for store in (self.sensors, self.fluxes):  # drop this and older samples
-            store.discard(lambda s: s <= stamp)
-        self.compute(meas, flux)
+    def needs(self, stamp):
+        """Parts sample ``stamp`` must have: the sensors, and the flux when a law uses it."""
+        return ('sensors', 'flux') if self.needs_flux() else ('sensors',)
 
     # -- one sample ------------------------------------------------------------------------
-    def compute(self, meas, flux):
+    def compute(self, joined):
+        """Run the law on a complete sample ``(stamp, parts)`` of the join (None: not yet)."""
+        if joined is None:
+            return
+        meas, flux = joined[1]['sensors'], joined[1].get('flux')
         core = self.core
         before = core.law.NAME
         switching = any(c.chosen is not None for c in core.pending)
@@ -186,7 +170,7 @@ class ControllerNode(AmbNode):
 
     def status(self):
         values = dict(self.counts, **self.gate.counts,
-                      dropped=self.sensors.dropped + self.fluxes.dropped,
+                      dropped=self.join.dropped,
                       loop_rate_hz=round(self.rate.rate(), 1),
                       active_law=self.core.law.NAME,
                       shadow_laws=','.join(self.core.shadows))

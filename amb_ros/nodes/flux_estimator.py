@@ -19,8 +19,7 @@ from ..core.bag import topics as T
 from ..core.estimators import EstimatorParams, FluxEstimator
 from ..core.signals import Measurement
 from ..core.wire import JointWire
-from .sync import (ACCEPTED, COMMAND_MAX, REPEAT, RESTART, StampStore, clock_is_timebase,
-                   window_gate)
+from .sync import ACCEPTED, COMMAND_MAX, REPEAT, RESTART, SampleJoin, window_gate
 
 
 class FluxEstimatorNode(AmbNode):
@@ -33,11 +32,11 @@ class FluxEstimatorNode(AmbNode):
         self.plant = declare_rig(self, model)
         self.period_ns = int(round(1e9 / rate))
         self.estimator = FluxEstimator(self.plant, params, self.period_ns * 1e-9)
-        self.voltages = StampStore(64)  # stamp -> voltage, the last few
+        # lockstep: sample k propagates with the voltage of k-1; realtime with the latest one
+        self.join = SampleJoin({'sensors': 0, 'voltage': -self.period_ns}, size=64)
+        self.latest_voltage = None
         self.gate = window_gate(self.timing, self.period_ns)
-        self.trust_clock = clock_is_timebase(self.timing,
-                                             self.get_parameter('use_sim_time').value)
-        self.held = None          # lockstep: sensors waiting for the voltage of k-1
+        self.follow_clock(self.timing)
         self.last = None          # (stamp, flux message) of the last estimate
         self.first = None
         self.residual = 0.0
@@ -52,25 +51,21 @@ class FluxEstimatorNode(AmbNode):
         stage_changes(self, self.estimator.prepare, self.estimator.commit)
         self.start_diagnostics()
 
-    def now(self):
-        """Return the node's clock [ns] when it is the stamps' timebase, else None."""
-        return self.get_clock().now().nanoseconds if self.trust_clock else None
-
     def on_voltage(self, data):
         taken = self.take(self.wires[T.VOLTAGE], data, 'voltage')
         if taken is None:
             return
         stamp, (v,) = taken
-        present = self.gate.present(self.now())
+        present = self.gate.present(self.clock_ns())
         if present is not None and stamp > present + self.gate.window_ns:
             self.gate.counts['stamp_ahead'] += 1
             self.get_logger().warn(f'voltage stamped {stamp} ns refused (ahead of the '
                                    f'present {present} ns)', throttle_duration_sec=1.0)
             return
-        self.voltages.put(stamp, v)
-        if self.held is not None and stamp == self.held.stamp_ns - self.period_ns:
-            meas, self.held = self.held, None
-            self.estimate(meas)
+        if self.timing == 'realtime':  # the plant holds the latest voltage: so does this
+            self.latest_voltage = v
+            return
+        self.estimate(self.join.put('voltage', stamp, v, self.needs))
 
     def on_sensors(self, data):
         taken = self.take(self.wires[T.SENSORS], data, 'sensors')
@@ -78,7 +73,7 @@ class FluxEstimatorNode(AmbNode):
             return
         stamp, (gaps, rates, currents) = taken
         meas = Measurement(stamp, gaps, rates, currents)
-        verdict = self.gate.check(meas.stamp_ns, self.now())
+        verdict = self.gate.check(meas.stamp_ns, self.clock_ns())
         if verdict == REPEAT:
             if self.last is not None and meas.stamp_ns == self.last[0]:
                 self.pub.publish(self.last[1])  # a resend: answer the same again
@@ -87,9 +82,8 @@ class FluxEstimatorNode(AmbNode):
             self.get_logger().warn(f'the sensor stamps went back to {meas.stamp_ns} ns: plant '
                                    f'restart followed, the filter reset',
                                    throttle_duration_sec=1.0)
-            window = self.gate.window_ns
-            self.voltages.discard(lambda s: s > meas.stamp_ns + window)
-            self.held, self.last, self.first = None, None, None
+            self.join.restart(meas.stamp_ns, self.gate.window_ns, clear=('sensors',))
+            self.last, self.first = None, None
             self.estimator.reset()
         elif verdict not in ACCEPTED:
             self.get_logger().warn(f'sensors stamped {meas.stamp_ns} ns refused ({verdict}: '
@@ -97,19 +91,24 @@ class FluxEstimatorNode(AmbNode):
             return
         if self.first is None:
             self.first = meas.stamp_ns
-        previous = meas.stamp_ns - self.period_ns
-        if (self.timing == 'lockstep' and meas.stamp_ns != self.first
-                and previous not in self.voltages):
-            self.held = meas
-            return
-        self.estimate(meas)
+        self.estimate(self.join.put('sensors', meas.stamp_ns, meas, self.needs))
 
-    def estimate(self, meas):
-        previous = meas.stamp_ns - self.period_ns
+    def needs(self, stamp):
+        """Parts sample ``stamp`` waits for: lockstep, the voltage of k-1 but at the first."""
+        if self.timing == 'lockstep' and stamp != self.first:
+            return ('sensors', 'voltage')
+        return ('sensors',)
+
+    def estimate(self, joined):
+        """Propagate a complete sample ``(stamp, parts)`` of the join (None: not yet)."""
+        if joined is None:
+            return
+        stamp, parts = joined
+        meas = parts['sensors']
         if self.timing == 'lockstep':
-            v_prev = self.voltages.get(previous)
-        else:  # realtime: the latest voltage is the one held by the plant
-            v_prev = self.voltages.latest()
+            v_prev = self.join.get('voltage', stamp - self.period_ns)
+        else:
+            v_prev = self.latest_voltage
         est = self.estimator.update(meas, v_prev)
         alg = self.plant.flux_from_current(meas.gaps, meas.currents)
         self.residual = float(abs(est.flux - alg).max())
@@ -120,7 +119,7 @@ class FluxEstimatorNode(AmbNode):
         self.rate.tick()
 
     def status(self):
-        values = dict(self.counts, **self.gate.counts, dropped=self.voltages.dropped,
+        values = dict(self.counts, **self.gate.counts, dropped=self.join.dropped,
                       loop_rate_hz=round(self.rate.rate(), 1),
                       method=self.estimator.params.method, residual_wb=f'{self.residual:.3e}')
         return 0, 'ok', values

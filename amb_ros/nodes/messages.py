@@ -5,21 +5,32 @@ The loop topics travel as serialized CDR (``core.wire``): a node encodes what it
 checks what it takes without building message objects.
 """
 
+import os
+
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..core.bag import topics as T
 from ..core.wire import JointWire
 
-#: Loop topics: reliable, keep-last 1000. A lockstep loop has one sample in flight; in realtime
-#: the writer's history must cover the recorder's longest stall (a 200 ms pause of a Python
-#: process at 500 Hz is 100 samples, and keep-last 100 lost samples then).
-LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+#: Loop topics: reliable, keep-last 1000, transient local. A lockstep loop has one sample in
+#: flight; in realtime the writer's history must cover the recorder's longest stall (a 200 ms
+#: pause of a Python process at 500 Hz is 100 samples, and keep-last 100 lost samples then).
+#: Transient local hands that history to a reader that matches late: a node restarted while the
+#: loop runs answers the plant before the recorder has matched it, and the recorder (which
+#: subscribes with this profile) still receives those answers. The loop nodes' own inputs are
+#: volatile (``INPUT_QOS``): a restarted node starts from the present sample.
+#: ``AMB_LOOP_RELIABILITY=best_effort`` switches the loop topics to best effort, for the
+#: measurement of what reliability costs (``amb bench``); reliable is the choice.
+_CHOICES = {'reliable': ReliabilityPolicy.RELIABLE, 'best_effort': ReliabilityPolicy.BEST_EFFORT}
+_CHOSEN = os.environ.get('AMB_LOOP_RELIABILITY', 'reliable')
+if _CHOSEN not in _CHOICES:
+    raise ValueError(f'AMB_LOOP_RELIABILITY={_CHOSEN!r}: use reliable or best_effort')
+RELIABILITY = _CHOICES[_CHOSEN]
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=RELIABILITY,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Subscriptions of the loop nodes: shallow, so a node that fell behind works on the newest
 #: samples instead of a backlog (deep queues made the realtime loop unstable).
-INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
-                       reliability=ReliabilityPolicy.RELIABLE,
+INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=RELIABILITY,
                        durability=DurabilityPolicy.VOLATILE)
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,

@@ -4,7 +4,9 @@
 realtime: a wall timer steps the plant at ``rate_hz`` holding the latest voltage; a voltage
 that does not answer the sample just published is a stale step. lockstep: the plant publishes
 ``/clock`` for sample k, waits for the disturbance of k (when ``wait_for_disturbance``),
-publishes the sensors of k, waits for the voltage stamped k and then integrates to k+1.
+publishes the sensors of k, waits for the voltage stamped k (with ``wait_for_flux`` also for
+the flux estimate of k, so that no node of the loop can fall behind it) and then integrates to
+k+1.
 Watchdog: with no valid voltage for ``watchdog_ms`` the coils are de-energized (0 V, they
 free-wheel through R and the rotor lands on the backup bearing) until voltages return; in
 lockstep the plant waits ``lockstep_timeout_s``, reports on ``/diagnostics`` and stops.
@@ -64,6 +66,9 @@ class PlantNode(AmbNode):
             'wait_for_disturbance', False, ParameterDescriptor(
                 description='lockstep: wait for the disturbance of each sample',
                 read_only=True)).value
+        self.wait_flux = self.declare_parameter('wait_for_flux', False, ParameterDescriptor(
+            description='lockstep: wait for the flux estimate of each sample as well as its '
+            'voltage (so a restarted estimator loses no sample)', read_only=True)).value
         self.expected = self.declare_parameter('expected_subscribers', 2, ParameterDescriptor(
             description='lockstep: sensors subscribers to wait for before the first sample',
             read_only=True)).value
@@ -83,6 +88,7 @@ class PlantNode(AmbNode):
             T.SENSOR_INJECTION: JointWire(T.SENSOR_INJECTION, plant.DOFS, frame,
                                           {'position': (-bound, bound)}),
             T.DISTURBANCE: WrenchWire(frame, wrench_bound(rate)),
+            T.FLUX: JointWire(T.FLUX, plant.COILS, frame),
         }
         period_ns = self.runner.period_ns
         self.gates = {'disturbance': window_gate('realtime', period_ns),
@@ -90,6 +96,7 @@ class PlantNode(AmbNode):
         self.window_ns = AHEAD_SAMPLES * period_ns  # lockstep: the plant is the present
         self.voltage = None          # latest valid command and its stamp
         self.voltage_stamp = -1
+        self.flux_stamp = -1         # lockstep: the latest flux estimate's stamp
         self.last_valid = time.monotonic()
         self.tripped = False
         self.wrench = None
@@ -102,6 +109,7 @@ class PlantNode(AmbNode):
         self.resend_after = 0.5
         self.progress = time.monotonic()
         self.created = time.monotonic()
+        self.began = self.created
         self.reported_missing = self.created
         self.pub_sensors = self.create_publisher(JointState, 'sensors', LOOP_QOS)
         self.pub_rotor = self.create_publisher(JointState, 'truth/rotor', LOOP_QOS)
@@ -115,6 +123,8 @@ class PlantNode(AmbNode):
             self.start_timer = self.create_timer(0.01, self.realtime_watch)
         else:
             self.pub_clock = self.create_publisher(Clock, '/clock', LOOP_QOS)
+            if self.wait_flux:
+                self.subscribe_bytes(JointState, 'flux', self.on_flux, INPUT_QOS)
             self.create_timer(0.01, self.lockstep_watch)
 
     # -- inputs ----------------------------------------------------------------------------
@@ -130,9 +140,22 @@ class PlantNode(AmbNode):
         if self.tripped:
             self.tripped = False
             self.get_logger().info('voltages are back: watchdog released')
-        if self.state == 'wait_voltage' and self.voltage_stamp == self.runner.stamp_ns + \
-                self.start_ns:
+        if self.state == 'wait_voltage' and self.answered():
             self.lockstep_advance()
+
+    def on_flux(self, data):
+        """Lockstep with ``wait_for_flux``: note the estimate of the present sample."""
+        taken = self.take(self.wires[T.FLUX], data, 'flux')
+        if taken is None or taken[0] != self.sample_stamp():
+            return  # a resend or another sample's: only the present one counts
+        self.flux_stamp = taken[0]
+        if self.state == 'wait_voltage' and self.answered():
+            self.lockstep_advance()
+
+    def answered(self):
+        """Lockstep: the voltage (and with ``wait_for_flux`` the flux) of sample k are in."""
+        ns = self.sample_stamp()
+        return self.voltage_stamp == ns and (not self.wait_flux or self.flux_stamp == ns)
 
     def on_disturbance(self, data):
         taken = self.take(self.wires[T.DISTURBANCE], data, 'disturbance')
@@ -359,6 +382,8 @@ class PlantNode(AmbNode):
 
     def lockstep_begin(self):
         self.state = 'running'
+        self.began = time.monotonic()
+        self.get_logger().info('lockstep: every peer matched; first sample')
         self.lockstep_clock()
 
     def lockstep_resend(self):
@@ -393,13 +418,16 @@ class PlantNode(AmbNode):
             store.discard(lambda s: s < ns)
         self.state = 'wait_voltage'
         self.publish_sample()
-        if self.voltage_stamp == self.sample_stamp():  # answered already
+        if self.answered():  # already
             self.lockstep_advance()
 
     def lockstep_advance(self):
         self.advance(self.voltage)
         if self.finished:
             self.state = 'done'
+            wall = time.monotonic() - self.began
+            self.get_logger().info(f'lockstep: {self.runner.k} samples in {wall:.3f} s of wall '
+                                   f'time ({self.runner.k / max(wall, 1e-9):.0f} samples/s)')
             return
         self.lockstep_clock()
 

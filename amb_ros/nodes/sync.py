@@ -193,6 +193,97 @@ class StampStore:
         return len(self.items)
 
 
+class SampleJoin:
+    """
+    The inputs of one sample joined by stamp: sample k is complete when each part it needs is in.
+
+    A part may belong to the sample itself (offset 0: the ``flux`` of k for the controller) or to
+    an earlier one (the estimator propagates sample k with the ``voltage`` of k-1: offset
+    ``-period``). Each part is kept in a bounded ``StampStore``; a sample completes at most once,
+    and once it has, parts of it and of older samples are refused (a resend, a late repeat).
+
+    Parameters
+    ----------
+    offsets : dict of str to int
+        Part name -> stamp of the part minus stamp of the sample it serves [ns].
+    size : int
+        Items kept per part.
+
+    """
+
+    def __init__(self, offsets, size=STORE_SIZE):
+        self.offsets = dict(offsets)
+        self.stores = {name: StampStore(size) for name in self.offsets}
+        self.done = None  # the stamp of the sample completed last [ns]
+
+    def put(self, name, stamp, item, needs):
+        """
+        Keep part ``name`` of ``stamp`` [ns]; return the sample it completes, if any.
+
+        Parameters
+        ----------
+        name : str
+            Part name.
+        stamp : int
+            The part's stamp [ns].
+        item : object
+            The part.
+        needs : callable
+            ``needs(sample_stamp)`` -> the part names that sample must have.
+
+        Returns
+        -------
+        tuple of (int, dict) or None
+            ``(sample stamp, {part: item})`` when the sample is complete, else None.
+
+        """
+        sample = stamp - self.offsets[name]
+        if self.done is not None and sample <= self.done:
+            return None
+        self.stores[name].put(stamp, item)
+        return self.complete(sample, needs(sample))
+
+    def complete(self, sample, names):
+        """Return ``(sample, parts)`` if every part in ``names`` of ``sample`` is in, else None."""
+        if self.done is not None and sample <= self.done:
+            return None
+        parts = {}
+        for name in names:
+            item = self.stores[name].get(sample + self.offsets[name])
+            if item is None:
+                return None
+            parts[name] = item
+        self.done = sample
+        for name, store in self.stores.items():  # what only older samples could use
+            oldest = sample + self.offsets[name]
+            store.discard(lambda s: s < oldest)
+        return sample, parts
+
+    def get(self, name, stamp, default=None):
+        """Return part ``name`` stamped ``stamp`` [ns] (``default`` if absent)."""
+        return self.stores[name].get(stamp, default)
+
+    def restart(self, sample, window_ns, clear=()):
+        """
+        Follow a new timeline starting at ``sample`` [ns].
+
+        The parts named in ``clear`` are dropped; of the others, those ahead of ``sample`` by
+        more than ``window_ns`` (the old timeline's; the new one's may have come first). The
+        new timeline's first sample may then complete.
+        """
+        self.done = None
+        for name, store in self.stores.items():
+            if name in clear:
+                store.clear()
+            else:
+                store.discard(lambda s: s > sample + window_ns)
+
+    @property
+    def dropped(self):
+        """Parts dropped from the full stores, over all parts."""
+        return sum(store.dropped for store in self.stores.values())
+
+
 def window_gate(timing, period_ns):
     """
     Return the ``StampGate`` of a node's loop input for ``timing`` (``realtime``/``lockstep``).

@@ -7,14 +7,18 @@ per sample of each law against the PID on the same rig, and of each plant step a
 beam), ``bag`` (the CDR codec against rosbags' serializer; the bulk bag writer against
 rosbags' Writer fed ready bytes), ``analyze`` (a 60 s, 1 kHz bag against rosbags'
 deserializer), ``network`` (lockstep steps/s of the node network against a bare rclpy chain
-of three processes over the loop's critical path, and against an echo chain of five; CPU
-microseconds per sample of every node; realtime stale fraction and latency at 500 Hz, 1 kHz,
-2 kHz),
-``soak`` (the network in realtime for 10 minutes, 1 with ``--quick``, ``AMB_SOAK_MINUTES``
-to choose: the resident memory slope of every node, from ``/proc/PID/status``).
+of three processes over the loop's critical path, measured back to back, for the default
+transports, shared memory only, UDP only and best effort; CPU microseconds per sample of every
+node; realtime achieved rate, stale fraction and latency at 500 Hz, 1 kHz, 2 kHz),
+``levitate`` (the realtime scenario ``beam_pid_1khz`` for 60 s: rate, stale fraction, margin to
+the backup stops), ``soak`` (the network in realtime for 10 minutes, 1 with ``--quick``,
+``AMB_SOAK_MINUTES`` to choose: the resident memory slope of every node, from
+``/proc/PID/status``).
 """
 
+import contextlib
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -260,13 +264,36 @@ def _lockstep_cpu(name, duration, env):
         return cpu
 
 
+@contextlib.contextmanager
+def _environ(**values):
+    """Set environment variables (None removes one) for the processes started inside."""
+    saved = {name: os.environ.get(name) for name in values}
+    for name, value in values.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+LOCKSTEP_RATE = re.compile(r'lockstep: (\d+) samples in ([0-9.]+) s of wall time')
+
+
 def _network_run(name, timing, duration, overrides, env):
     """
-    Run the network; return (samples per wall second, loop timing) from its bag.
+    Run the network; return (samples per wall second, loop timing, bag recording).
 
     The plant stops itself after ``duration`` of samples in either timing (``run_steps``;
-    realtime counts from its first sample, after the nodes have loaded and matched); (None,
-    None) when the bag holds fewer than two sensor samples.
+    realtime counts from its first sample, after the nodes have loaded and matched). Lockstep:
+    the rate the plant logs at its end (its first to its last sample); realtime: from the bag's
+    receive times. (None, None, None) when the bag holds fewer than two sensor samples.
     """
     from ..core.bag.reader import read_bag
     from ..core.metrics import loop_timing
@@ -274,8 +301,8 @@ def _network_run(name, timing, duration, overrides, env):
     scenario = Scenario.load(name).override(overrides)
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
-        procs, _, params, _ = start_network(scenario, timing, duration, bag,
-                                            domain=int(env['ROS_DOMAIN_ID']))
+        procs, _, params, logs = start_network(scenario, timing, duration, bag,
+                                               domain=int(env['ROS_DOMAIN_ID']))
         try:
             procs['plant'].wait(300)
         except subprocess.TimeoutExpired:
@@ -286,26 +313,50 @@ def _network_run(name, timing, duration, overrides, env):
             params.unlink(missing_ok=True)
         data = read_bag(bag)
         sensors, voltage = data.joint('sensors'), data.joint('voltage')
-        if len(sensors) < 2:
-            return None, None
-        wall = (sensors.bag_ns[-1] - sensors.bag_ns[0]) * 1e-9
+        if sensors is None or len(sensors) < 2:
+            return None, None, None
         timing_stats = loop_timing(sensors.stamp_ns, sensors.bag_ns, voltage.stamp_ns,
                                    voltage.bag_ns)
-        return len(sensors) / wall, timing_stats
+        if timing == 'lockstep':
+            found = LOCKSTEP_RATE.search((Path(logs) / 'plant.log').read_text())
+            rate = int(found[1]) / float(found[2]) if found else None
+        else:
+            rate = (len(sensors) - 1) / ((sensors.bag_ns[-1] - sensors.bag_ns[0]) * 1e-9)
+        return rate, timing_stats, data
+
+
+#: Transport and QoS variants measured side by side (environment of every process).
+VARIANTS = {
+    'default (shared memory + UDP), reliable': {},
+    'shared memory only': {'FASTDDS_BUILTIN_TRANSPORTS': 'SHM'},
+    'UDP only': {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'},
+    'best effort': {'AMB_LOOP_RELIABILITY': 'best_effort'},
+}
 
 
 def bench_network(quick):
-    """Lockstep network vs bare chains, CPU per sample; realtime stale fraction and latency."""
+    """
+    Lockstep network against the bare chains, per transport and QoS; CPU per sample; realtime.
+
+    Every lockstep figure is a pair run back to back: the network, then the bare
+    three-process chain over the same critical path in the same environment.
+    """
     env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     steps = 300 if quick else 2000
-    print('\n## network (EventsExecutor, reliable keep-last 1000, JointState)')
+    print('\n## network lockstep (beam_pid, EventsExecutor, keep-last 1000, CDR bytes)')
+    for label, values in VARIANTS.items():
+        with _environ(**values):
+            run_env = dict(env, **values)
+            rate, _, data = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], run_env)
+            loop = _loop_chain(steps, run_env)
+        if rate is None:
+            print(f'{label:42s}: the network did not finish')
+            continue
+        print(f'{label:42s}: network {rate:5.0f} steps/s; bare chain {loop:5.0f} steps/s '
+              f'-> {rate / loop:.2f}')
     chain = _echo_chain(4, steps, env)
-    loop = _loop_chain(steps, env)
-    rate, _ = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], env)
-    print(f'lockstep: network {rate:.0f} steps/s; bare three-process chain over the same '
-          f'critical path {loop:.0f} steps/s -> {rate / loop:.2f}; bare echo chain of 5 '
-          f'processes {chain:.0f} steps/s -> {rate / chain:.2f}')
+    print(f'bare echo chain of 5 processes: {chain:.0f} steps/s')
     short, long = _lockstep_cpu('beam_pid', steps / 20000.0, env), _lockstep_cpu(
         'beam_pid', steps / 10000.0, env)  # the difference removes the startup
     extra = steps - steps // 2
@@ -313,23 +364,41 @@ def bench_network(quick):
                 if long[n] is not None and short.get(n) is not None}
     shown = ', '.join(f'{n} {v:.0f}' for n, v in per_node.items())
     print(f'lockstep CPU per sample [us]: {shown}; total {sum(per_node.values()):.0f}')
+    print('\n## network realtime (beam_pid_1khz at each rate, 5 s from the first sample)')
     for hz in (500, 1000, 2000):
-        overrides = [f'/**.rate_hz:={hz:.1f}', 'plant.computation_delay:=false',
-                     'plant.b_sat:=0.0', 'controller.pid.omega:=40.0',
-                     'controller.pid.current_bandwidth:=150.0',
-                     'disturbance.start_time:=1000.0']
-        achieved, stats = _network_run('beam_pid', 'realtime', 2.0 if quick else 5.0,
-                                       overrides, env)
+        achieved, stats, _ = _network_run('beam_pid_1khz', 'realtime', 2.0 if quick else 5.0,
+                                          [f'/**.rate_hz:={hz:.1f}'], env)
         if achieved is None:
             print(f'realtime {hz:5d} Hz: the bag holds no samples')
             continue
         if stats['stale_fraction'] is None:  # no voltage answered a sample in the bag
             print(f'realtime {hz:5d} Hz: plant ran at {achieved:7.1f} Hz '
-                  f'({achieved / hz:.2f}); no voltage matched a sample')
+                  f'({achieved / hz:.3f}); no voltage matched a sample')
             continue
-        print(f'realtime {hz:5d} Hz: plant ran at {achieved:7.1f} Hz ({achieved / hz:.2f}), '
-              f'stale {stats["stale_fraction"]:.3f}, latency p50 '
+        print(f'realtime {hz:5d} Hz: plant ran at {achieved:7.1f} Hz ({achieved / hz:.3f}), '
+              f'stale {stats["stale_fraction"]:.4f}, latency p50 '
               f'{stats["loop_latency_us_p50"]:.0f} us, p99 {stats["loop_latency_us_p99"]:.0f} us')
+
+
+def bench_levitate(quick):
+    """Run the realtime scenario at 1 kHz for 60 s (10 s quick); report how it levitated."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    seconds = 10.0 if quick else 60.0
+    print(f'\n## realtime beam_pid_1khz for {seconds:g} s')
+    achieved, stats, data = _network_run('beam_pid_1khz', 'realtime', seconds, [], env)
+    if achieved is None:
+        print('the bag holds no samples')
+        return
+    plant = data.plant
+    gaps = data['q'] @ plant.J.T + plant.g0            # true air gaps [m], (n, coils)
+    margin = np.minimum(gaps - plant.gap_min, plant.gap_max - gaps)  # to the stops [m]
+    end = margin[-int(achieved):]                      # the last second
+    print(f'plant {achieved:.1f} Hz ({achieved / 1000.0:.3f}), stale '
+          f'{stats["stale_fraction"]:.4f}; samples at a stop {int((margin <= 0).sum())} of '
+          f'{margin.size}; least margin to a stop {margin.min() * 1e6:.0f} um (clearance '
+          f'{(plant.g0 - plant.gap_min).min() * 1e6:.0f} um), in the last second '
+          f'{end.min() * 1e6:.0f} um')
 
 
 def rss_mb(pid):
@@ -424,6 +493,8 @@ def main(args):
         bench_analyze(6.0 if args.quick else 60.0)
     if 'network' in sections:
         bench_network(args.quick)
+    if 'levitate' in sections:
+        bench_levitate(args.quick)
     if 'soak' in sections:
         bench_soak(args.quick)
     return 0
