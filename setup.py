@@ -5,7 +5,8 @@ from glob import glob
 from setuptools import find_packages, setup
 
 PACKAGE = 'amb_ros'
-NODES = ['plant', 'flux_estimator', 'controller', 'disturbance', 'recorder', 'player']
+NODES = ['plant', 'flux_estimator', 'controller', 'disturbance', 'recorder', 'player',
+         'container']
 
 setup(
     name=PACKAGE,

@@ -111,9 +111,11 @@ class Peer:
         self.node.create_subscription(JointState, 'flux', self.flux.append, 1000)
 
     def on_diag(self, msg):
-        for status in msg.status:
-            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
-            self.levels[status.name] = (status.level[0], status.message)
+        for status in msg.status:  # named '<node>: loop'; the full name is a value
+            values = {kv.key: kv.value for kv in status.values}
+            node = values.get('node', status.name)
+            self.diagnostics[node] = values
+            self.levels[node] = (status.level[0], status.message)
 
     def count(self, node, key):
         return int(self.diagnostics.get(node, {}).get(key, '0'))

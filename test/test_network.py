@@ -63,8 +63,9 @@ class Probe:
         self.voltages.append((t, list(msg.effort)))
 
     def on_diag(self, msg):
-        for status in msg.status:
-            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+        for status in msg.status:  # named '<node>: loop'; the full name is a value
+            values = {kv.key: kv.value for kv in status.values}
+            self.diagnostics[values.get('node', status.name)] = values
 
     def spin(self, seconds=0.0):
         end = time.monotonic() + seconds

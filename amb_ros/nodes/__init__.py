@@ -4,7 +4,8 @@ import os
 import signal
 import sys
 
-EXECUTABLES = ('plant', 'controller', 'flux_estimator', 'disturbance', 'recorder', 'player')
+EXECUTABLES = ('plant', 'controller', 'flux_estimator', 'disturbance', 'recorder', 'player',
+               'container')
 #: SIGINT/SIGTERM that arrived while a node executable was still importing (``run_node`` then
 #: ends it cleanly); a signal during the imports was otherwise a traceback, or lost when a
 #: library swallowed the KeyboardInterrupt.

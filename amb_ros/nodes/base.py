@@ -10,17 +10,9 @@ counted under ``rejected`` and logged (throttled, the reason shortened) and the 
 from rclpy.node import Node
 
 from .diagnostics import Diagnostics, RateMeter
+from .parameters import coerce_overrides, int_for_double, shorten
 from .sync import clock_is_timebase
 from ..core.wire import BadMessage
-
-#: Longest reason logged for a refused message (its text may come from anyone on the domain).
-REASON_CHARS = 160
-
-
-def shorten(text, limit=REASON_CHARS):
-    """Cut an attacker-supplied text to ``limit`` characters for a log line."""
-    text = str(text)
-    return text if len(text) <= limit else text[:limit - 3] + '...'
 
 
 class AmbNode(Node):
@@ -38,12 +30,19 @@ class AmbNode(Node):
 
     def __init__(self, name, counts=()):
         super().__init__(name)
+        self.add_pre_set_parameters_callback(int_for_double(self))  # an int for a double
         self.counts = dict.fromkeys(('rejected', *counts), 0)
         self.finished = False   # run_node stops spinning
         self.exit_code = 0      # ... and exits with this
         self.rate = RateMeter()
         self.diagnostics = None
         self.trust_clock = False  # the node's clock is the stamps' timebase (follow_clock)
+
+    def declare_parameters(self, namespace, parameters, ignore_override=False):
+        """Declare as rclpy does; an integer override of a double parameter is that double."""
+        if not ignore_override:
+            coerce_overrides(self, namespace, parameters)
+        return super().declare_parameters(namespace, parameters, ignore_override)
 
     def follow_clock(self, timing):
         """Judge stamps against the node's clock when it is their timebase in ``timing``."""

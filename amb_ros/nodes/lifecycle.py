@@ -85,7 +85,7 @@ def _build(factory, partial):
 
 def run_node(factory, args=None, kernels=False):
     """
-    Spin a node with the Jazzy ``main()`` idiom and a finite timeout (EventsExecutor trap).
+    Spin a node (or several) with the Jazzy ``main()`` idiom and a finite timeout.
 
     SIGINT and SIGTERM end it cleanly with exit 0 (``StopSignals``); a bad params file or
     parameter prints one line on stderr, ``<executable>: error: parameter <name>: <reason>``,
@@ -93,8 +93,9 @@ def run_node(factory, args=None, kernels=False):
 
     Parameters
     ----------
-    factory : callable
-        Builds the ``AmbNode`` (after ``rclpy.init``).
+    factory : callable or sequence of callable
+        Builds the ``AmbNode`` (after ``rclpy.init``); several run in one process on one
+        executor (``container``), until the first of them finishes.
     args : list of str, optional
         Command-line arguments (``--ros-args ...``).
     kernels : bool
@@ -103,12 +104,13 @@ def run_node(factory, args=None, kernels=False):
     Returns
     -------
     int
-        Exit code: 0, 1 when the node stopped on an error it reported, 2 on bad input.
+        Exit code: 0, 1 when a node stopped on an error it reported, 2 on bad input.
 
     """
     stop = StopSignals()
-    name = Path(sys.argv[0]).stem or factory.__module__.rsplit('.', 1)[-1]  # plant, ...
-    node = None
+    factories = list(factory) if isinstance(factory, (list, tuple)) else [factory]
+    name = Path(sys.argv[0]).stem or factories[0].__module__.rsplit('.', 1)[-1]  # plant, ...
+    nodes = []
     partial = []  # the node being built, to name a refused parameter and to destroy it
     code = 0
     started = False
@@ -122,21 +124,26 @@ def run_node(factory, args=None, kernels=False):
         started = None  # rclpy.init refusing the command line is bad input
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         started = True
-        if not stop:
-            node = _build(factory, partial)
-            check_overrides(node, args)
-        if node is not None and not stop:
+        for make in factories:
+            if stop:
+                break
+            partial.clear()
+            nodes.append(_build(make, partial))
+            partial.clear()
+            check_overrides(nodes[-1], args)
+        if nodes and not stop:
             executor = make_executor()
-            executor.add_node(node)
+            for node in nodes:
+                executor.add_node(node)
             stop.deferred = True
-            while not stop and rclpy.ok() and not node.finished:
+            while not stop and rclpy.ok() and not any(node.finished for node in nodes):
                 executor.spin_once(timeout_sec=0.05)
-            code = 0 if stop else node.exit_code
+            code = 0 if stop else max(node.exit_code for node in nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
         stop.deferred = True
     except (ParameterError, ParameterException, ValueError) as err:  # bad input: one line
         stop.deferred = True
-        built = node if node is not None else (partial[0] if partial else None)
+        built = partial[0] if partial else (nodes[-1] if nodes else None)
         print(f'{name}: error: {start_error(err, built)}', file=sys.stderr, flush=True)
         code = 2
     except RuntimeError as err:  # rcl refused the command line (e.g. a params file)
@@ -148,10 +155,10 @@ def run_node(factory, args=None, kernels=False):
             code = 2
     finally:
         stop.deferred = True  # closing is never interrupted
-        if node is not None:
+        for node in reversed(nodes):  # a container: the plant first, the recorder last
             node.close()
             node.destroy_node()
-        elif partial:  # its __init__ raised: nothing of its own to close
+        if partial:  # its __init__ raised: nothing of its own to close
             with contextlib.suppress(AttributeError):  # rclpy's Node.__init__ itself failed
                 partial[0].destroy_node()
         rclpy.try_shutdown()

@@ -154,15 +154,16 @@ def _diagnostic_events(data, clock):
             continue
         for status in statuses:
             values = status.get('values') or {}
+            node = values.get('node', status.get('name'))  # '/rig1/plant' of 'plant: loop'
             for kind, keys in flags.items():
                 for key in keys:
                     if key not in values:
                         continue
                     value = _number(values[key])
-                    previous = last.get((status.get('name'), key), 0.0)
+                    previous = last.get((node, key), 0.0)
                     if value > previous:
-                        out.append((clock(bag_ns), kind, f'{status.get("name")}: {key}'))
-                    last[(status.get('name'), key)] = value
+                        out.append((clock(bag_ns), kind, f'{node}: {key}'))
+                    last[(node, key)] = value
     if not data.strings.get('/diagnostics') and len(data.samples.get('touchdown', ())):
         flag = np.asarray(data.samples['touchdown'], bool)
         t = _time(data.joint(T.SENSORS), data.joint(T.SENSORS).stamp_ns[0])
