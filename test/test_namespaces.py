@@ -152,6 +152,17 @@ def test_a_given_domain_is_refused_only_for_nodes_of_the_same_namespace():
 
 
 # -- two rigs on one domain, with real nodes --------------------------------------------------
+START = 180.0  # longest wait for the nodes of a loaded machine to come up [s] (a bound only)
+
+
+def node_logs(tmp_path, rig):
+    """Return the last lines of each node log of a rig, for the message of a failure."""
+    out = {}
+    for path in sorted((tmp_path / rig).glob('*.log')):
+        out[path.stem] = path.read_text().splitlines()[-3:]
+    return rig, out
+
+
 def amb_param(env, *args, timeout=10):
     result = subprocess.run([sys.executable, '-m', 'amb_ros.tools.cli', 'param', *args,
                              '--timeout', str(timeout)], env=env, capture_output=True,
@@ -202,17 +213,20 @@ def test_two_rigs_side_by_side_each_with_its_scenario_clock_and_bag(tmp_path):
             rigs[rig] = start_network(scenario, 'lockstep', 0.0, tmp_path / rig / 'bag',
                                       'mcap', domain, tmp_path / rig)[0]
             if rig == 'rig1':  # rig2 then joins a domain that already holds rig1's nodes
-                assert domain_nodes(domain, 60.0, namespace='/rig1'), 'rig1 never came up'
+                assert domain_nodes(domain, START, namespace='/rig1'), node_logs(tmp_path, rig)
         with pytest.raises(ParameterError, match='already has nodes in /rig1'):
             free_domain(domain, namespace='rig1')
         for rig in rigs:
-            rc, out, err = amb_param(env, 'get', f'/{rig}/plant', 'v_max', timeout=60)
-            assert (rc, out) == (0, f'Double value is: {v_max}'), (rig, err)
-            rc, out, err = amb_param(env, 'get', f'/{rig}/controller', 'pid.omega', timeout=60)
+            rc, out, err = amb_param(env, 'get', f'/{rig}/plant', 'v_max', timeout=START)
+            why = (rig, err, node_logs(tmp_path, rig))
+            assert (rc, out) == (0, f'Double value is: {v_max}'), why
+            rc, out, err = amb_param(env, 'get', f'/{rig}/controller', 'pid.omega',
+                                     timeout=START)
             assert (rc, out) == (0, f'Double value is: {omega}'), (rig, err)
         probe = ClockProbe(domain, rigs)
-        assert wait_for(lambda: all(len(s) > 50 for s in probe.stamps.values()), 60.0,
-                        spin=probe.spin), {r: len(s) for r, s in probe.stamps.items()}
+        assert wait_for(lambda: all(len(s) > 50 for s in probe.stamps.values()), START,
+                        spin=probe.spin), ({r: len(s) for r, s in probe.stamps.items()},
+                                           [node_logs(tmp_path, r) for r in rigs])
         assert probe.node.count_publishers('/clock') == 0  # each plant on its own clock
         for rig in rigs:
             assert probe.node.count_publishers(f'/{rig}/clock') == 1, rig
