@@ -19,7 +19,9 @@ DiagnosticArray, ...) gets its header stamp, a ``rosgraph_msgs/Clock`` its clock
 a header stamp more than a day off the sim clock (a node on the system clock) gets the sim
 clock too. A lockstep bag is thus on the timeline of ``amb sim``'s bags: the first sample at
 0 ns, its duration the rig time of the run, and ``player publish_clock:=true`` replays it.
-Bag times are kept non-decreasing per topic.
+Bag times are kept non-decreasing per topic (a message behind the topic's last by less than
+0.1 s gets the last one's time; a clock that jumps back further, as a restarted lockstep
+plant's or a looped replay's, is followed).
 
 QoS. The recorder subscribes to the loop topics with the loop's QoS (``messages.LOOP_QOS``),
 to ``controller/active_law`` latched, to ``/diagnostics`` volatile and to a discovered topic
@@ -56,6 +58,8 @@ EXTRA = {'/parameter_events': T.PARAMETER_EVENT, '/clock': T.CLOCK}
 HEADER = 'std_msgs/msg/Header'
 #: A header stamp this far off the sim clock is not on the rig's timeline [ns] (one day).
 STAMP_TRUST_NS = 86_400 * 10**9
+#: A bag time this far behind the topic's last is a restarted clock, not disorder [ns] (0.1 s).
+RESTART_NS = 10**8
 _STAMP = {0: struct.Struct('>iI'), 1: struct.Struct('<iI')}  # by the CDR endianness byte
 
 
@@ -236,8 +240,10 @@ class RecorderNode(AmbNode):
                 header = sec * 10**9 + nsec
                 if abs(header - stamp) <= STAMP_TRUST_NS:
                     stamp = header
-        stamp = max(stamp, self.last.get(topic, 0))
-        self.last[topic] = stamp
+        last = self.last.get(topic, 0)
+        if last - RESTART_NS < stamp < last:  # a message out of order: keep the time order
+            stamp = last
+        self.last[topic] = stamp  # a jump back by more is a new timeline (a looped replay)
         return stamp
 
     def flush(self):
