@@ -37,6 +37,7 @@ class AmbNode(Node):
         self.rate = RateMeter()
         self.diagnostics = None
         self.trust_clock = False  # the node's clock is the stamps' timebase (follow_clock)
+        self.summary = {}         # what the start-up line says (rig, rate, timing, law, ...)
 
     def declare_parameters(self, namespace, parameters, ignore_override=False):
         """Declare as rclpy does; an integer override of a double parameter is that double."""

@@ -17,7 +17,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from .base import AmbNode
-from .diagnostics import startup_summary
 from .lifecycle import run_node
 from .messages import INPUT_QOS, LATCHED_QOS, LOOP_QOS, sensor_wire
 from .parameters import declare_params, declare_rig, declare_structural, stage_changes
@@ -68,8 +67,9 @@ class ControllerNode(AmbNode):
         self.subscribe_bytes(JointState, 'flux', self.on_flux, INPUT_QOS)
         stage_changes(self, self.core.prepare, self.core.commit)
         self.start_diagnostics()
-        startup_summary(self, rig=model, rate_hz=rate, timing=self.timing, law=params.law,
-                        fallback_law=params.fallback_law, shadow_laws=params.shadow_laws or None)
+        self.summary = dict(rig=model, rate_hz=rate, timing=self.timing, law=params.law,
+                            fallback_law=params.fallback_law,
+                            shadow_laws=params.shadow_laws or None)
         self.announce()
 
     # -- inputs ----------------------------------------------------------------------------

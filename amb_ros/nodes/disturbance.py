@@ -16,7 +16,6 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .base import AmbNode
-from .diagnostics import startup_summary
 from .lifecycle import run_node
 from .messages import INPUT_QOS, LOOP_QOS
 from .parameters import declare_params, declare_structural, stage_changes
@@ -48,8 +47,8 @@ class DisturbanceNode(AmbNode):
         self.pub_injection = self.create_publisher(JointState, 'sensor_injection', LOOP_QOS)
         stage_changes(self, self.generator.prepare, self.generator.commit)
         self.start_diagnostics()
-        startup_summary(self, rig=model, rate_hz=rate, timing=self.timing, kind=params.kind,
-                        channel=params.channel)
+        self.summary = dict(rig=model, rate_hz=rate, timing=self.timing, kind=params.kind,
+                            channel=params.channel)
         if self.timing == 'lockstep':
             self.subscribe_bytes(Clock, '/clock', self.on_clock, INPUT_QOS)
         else:

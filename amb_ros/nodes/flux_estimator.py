@@ -12,7 +12,6 @@ voltages kept by stamp are a bounded store.
 from sensor_msgs.msg import JointState
 
 from .base import AmbNode
-from .diagnostics import startup_summary
 from .lifecycle import run_node
 from .messages import INPUT_QOS, LOOP_QOS, sensor_wire
 from .parameters import declare_params, declare_rig, declare_structural, stage_changes
@@ -51,7 +50,7 @@ class FluxEstimatorNode(AmbNode):
         self.subscribe_bytes(JointState, 'voltage', self.on_voltage, INPUT_QOS)
         stage_changes(self, self.estimator.prepare, self.estimator.commit)
         self.start_diagnostics()
-        startup_summary(self, rig=model, rate_hz=rate, timing=self.timing, method=params.method)
+        self.summary = dict(rig=model, rate_hz=rate, timing=self.timing, method=params.method)
 
     def on_voltage(self, data):
         taken = self.take(self.wires[T.VOLTAGE], data, 'voltage')

@@ -12,6 +12,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ..core.params import ParameterError
+from .diagnostics import startup_summary
 from .parameters import check_overrides, check_params_files, start_error
 
 
@@ -132,6 +133,8 @@ def run_node(factory, args=None, kernels=False):
             partial.clear()
             check_overrides(nodes[-1], args)
         if nodes and not stop:
+            for node in nodes:  # every check passed: say what runs
+                startup_summary(node, **node.summary)
             executor = make_executor()
             for node in nodes:
                 executor.add_node(node)

@@ -35,7 +35,6 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .base import AmbNode
-from .diagnostics import startup_summary
 from .lifecycle import run_node
 from .messages import INPUT_QOS, LOOP_QOS
 from .parameters import declare_params, declare_rig, declare_structural, stage_changes
@@ -120,8 +119,8 @@ class PlantNode(AmbNode):
         self.subscribe_bytes(JointState, 'sensor_injection', self.on_injection, INPUT_QOS)
         stage_changes(self, self.prepare, self.commit)
         self.start_diagnostics()
-        startup_summary(self, rig=model, rate_hz=rate, timing=self.timing,
-                        amplifier=options.amplifier, run_steps=self.run_steps or None)
+        self.summary = dict(rig=model, rate_hz=rate, timing=self.timing,
+                            amplifier=options.amplifier, run_steps=self.run_steps or None)
         if self.timing == 'realtime':
             self.start_timer = self.create_timer(0.01, self.realtime_watch)
         else:
