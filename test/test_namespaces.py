@@ -130,10 +130,11 @@ def test_params_file_names_the_rigs_nodes(tmp_path):
     assert 'run_duration' not in plant
     controller = data['/rig1/controller']['ros__parameters']
     assert controller['pid'] == raw['/**/controller']['ros__parameters']['pid']
-    for name in names[1:]:
-        values = data[f'/rig1/{name}']['ros__parameters']
-        assert values['use_sim_time'] is True and values['timing'] == 'lockstep', name
-        assert values['model'] == 'beam'
+    for name in names[1:]:  # the recorder stamps the bag from the rig clock; the loop
+        values = data[f'/rig1/{name}']['ros__parameters']  # nodes take the sample stamps
+        assert values.get('use_sim_time', False) is (name == 'recorder'), name
+        assert values['timing'] == 'lockstep' and values['model'] == 'beam', name
+    assert plant['wait_for_flux'] is True
 
 
 def test_a_given_domain_is_refused_only_for_nodes_of_the_same_namespace():

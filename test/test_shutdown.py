@@ -201,8 +201,6 @@ def test_ctrl_c_of_amb_run_stops_the_nodes_in_order_and_still_reports(tmp_path):
     assert not any(alive(pid) for pid in pids)
 
 
-@pytest.mark.xfail(strict=False, reason='the params file is left behind in about one run in '
-                   'three (the nodes stop; which exit path skips the cleanup is not found yet)')
 def test_kill_9_of_amb_run_takes_its_nodes_and_params_file_with_it(tmp_path):
     domain = BASE_DOMAIN + 4
     process = amb_run(tmp_path, domain)

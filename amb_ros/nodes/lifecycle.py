@@ -58,14 +58,24 @@ class StopSignals:
         return self.received is not None
 
 
-def orphan_cleanup():
+def orphan_cleanup(signalled):
     """
     ``amb run`` died (parent-death signal): remove the run's params file it left behind.
 
-    The launcher names the file in ``AMB_RUN_PARAMS`` and its own PID in ``AMB_RUN_PARENT``.
+    The launcher names the file in ``AMB_RUN_PARAMS``, and removes it itself before it stops
+    its nodes; a node stopped by a signal that still finds the file was therefore orphaned (a
+    kill -9 of ``amb run``). Whether the parent is still there cannot tell: the parent-death
+    signal comes as the launcher's first thread exits, and while its other threads exit the
+    node's parent is still the launcher's PID.
+
+    Parameters
+    ----------
+    signalled : bool
+        The node stopped on SIGINT or SIGTERM.
+
     """
-    path, parent = os.environ.get('AMB_RUN_PARAMS'), os.environ.get('AMB_RUN_PARENT')
-    if path and parent and str(os.getppid()) != parent:
+    path = os.environ.get('AMB_RUN_PARAMS')
+    if path and signalled:
         Path(path).unlink(missing_ok=True)
 
 
@@ -165,7 +175,7 @@ def run_node(factory, args=None, kernels=False):
             with contextlib.suppress(AttributeError):  # rclpy's Node.__init__ itself failed
                 partial[0].destroy_node()
         rclpy.try_shutdown()
-        orphan_cleanup()
+        orphan_cleanup(bool(stop))
     if kernels:
         # Everything is closed; skip the interpreter's teardown of the compiled kernels
         # (0.3-0.6 s), so a loop node still exits well within a second of SIGINT/SIGTERM.

@@ -293,6 +293,9 @@ def build_parser():
                            help='ROS_DOMAIN_ID (default: a free one); with --namespace it may '
                                 'hold other rigs, and is refused only when nodes of the same '
                                 'namespace are on it')
+            p.add_argument('--compose', action='store_true',
+                           help='run the estimator, controller and disturbance in one process '
+                                '(container, one executor: faster, less isolated)')
             p.add_argument('--namespace', metavar='NS',
                            help='run the rig as /NS/<node> (-r __ns:=/NS) on its own clock '
                                 '(-r /clock:=/NS/clock), beside other rigs on one domain')
@@ -349,7 +352,8 @@ def build_parser():
     p = sub.add_parser('bench', help='performance benchmarks (ratios side by side)')
     p.add_argument('--quick', action='store_true', help='shorter runs')
     p.add_argument('--only', action='append', default=[],
-                   help='sections: sim, laws, bag, analyze, network')
+                   help='sections: sim, laws, bag, analyze, network (default: these); '
+                        'levitate, soak')
     p.set_defaults(func=cmd_bench)
     from .sensitivity import add_parser as add_sensitivity
     add_sensitivity(sub)

@@ -183,7 +183,7 @@ def namespace_args(namespace=None):
     return ['-r', f'__ns:={namespace}', '-r', f'/clock:={namespace}/clock']
 
 
-def spawn(name, params, env, log, namespace=None):
+def spawn(name, params, env, log, namespace=None, args=()):
     """
     Start node ``name`` with the params file; own process group, dies with this process.
 
@@ -191,6 +191,8 @@ def spawn(name, params, env, log, namespace=None):
     ----------
     name : str
         Executable name.
+    args : sequence of str
+        Arguments before ``--ros-args`` (the nodes of a ``container``).
     params : Path
         Params file.
     env : dict
@@ -202,8 +204,9 @@ def spawn(name, params, env, log, namespace=None):
 
     """
     parent = os.getpid()
-    env = dict(env, AMB_RUN_PARENT=str(parent), AMB_RUN_PARAMS=str(params))
-    return subprocess.Popen(executable(name) + ['--ros-args', '--params-file', str(params)]
+    env = dict(env, AMB_RUN_PARAMS=str(params))
+    return subprocess.Popen(executable(name) + list(args)
+                            + ['--ros-args', '--params-file', str(params)]
                             + namespace_args(namespace),
                             env=env, stdout=log, stderr=subprocess.STDOUT,
                             preexec_fn=lambda: _child_setup(parent))
@@ -216,9 +219,9 @@ def params_file(scenario, timing, duration, bag, storage, namespace=None):
     One section per node, named by its full name (``/plant``, or ``/rig1/plant`` in a
     namespace), holding what the scenario gives that node (``Scenario.params``: its matching
     sections merged in file order, the overrides last) and this run's settings: the timing,
-    the plant's lockstep protocol and sample count, ``use_sim_time`` on every node but the
-    plant in lockstep (the recorder too: it stamps the bag from the rig's clock), the
-    recorder's bag.
+    the plant's lockstep protocol and sample count, ``use_sim_time`` on the recorder in
+    lockstep (it stamps the bag from the rig's clock; the loop nodes take their time from the
+    sample stamps and need no ``/clock`` work), the recorder's bag.
 
     Parameters
     ----------
@@ -248,12 +251,13 @@ def params_file(scenario, timing, duration, bag, storage, namespace=None):
         values = scenario.params(node, namespace)
         values.pop('run_duration', None)
         values['timing'] = timing
-        if timing == 'lockstep' and node != 'plant':
+        if timing == 'lockstep' and node == 'recorder':
             values['use_sim_time'] = True
         nodes[node] = values
     plant = nodes['plant']
     plant['expected_subscribers'] = 3
     plant['wait_for_disturbance'] = True
+    plant['wait_for_flux'] = True  # lockstep: a restarted estimator loses no sample
     if timing == 'lockstep' or duration > 0.0:  # realtime too: counted from the first sample
         plant['run_steps'] = int(round(duration * rate))
     nodes['recorder'].update(path=str(bag), storage=storage)
@@ -298,9 +302,18 @@ def annotate_bag(bag, scenario, timing, overrides=()):
     meta.write_text(yaml.safe_dump(info))
 
 
-def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, log_dir=None):
+#: The nodes ``--compose`` runs in one ``container`` process (off the plant's process, so the
+#: plant keeps a core; the recorder keeps its own, it writes the bag).
+COMPOSED = ('flux_estimator', 'controller', 'disturbance')
+
+
+def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, log_dir=None,
+                  compose=False):
     """
     Start the five nodes; return ``(processes, env, params path, log folder)``.
+
+    With ``compose`` the ``COMPOSED`` nodes share one ``container`` process (each of their
+    names maps to it in ``processes``).
 
     The nodes run in the scenario's namespace (``Scenario.in_namespace``; at the root by
     default), each with ``namespace_args``.
@@ -322,6 +335,8 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
         domain may hold other rigs; it is refused when it has nodes of the same namespace.
     log_dir : Path, optional
         Folder of the node logs (default: a new temporary folder).
+    compose : bool
+        Run the ``COMPOSED`` nodes in one process.
 
     """
     from ..core.warmup import compile_kernels
@@ -333,6 +348,12 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='amb_run_logs_'))
     try:
         for name in START_ORDER:
+            if compose and name in COMPOSED:
+                if COMPOSED[0] not in processes:
+                    with open(log_dir / 'container.log', 'w') as log:
+                        container = spawn('container', params, env, log, namespace, COMPOSED)
+                    processes.update(dict.fromkeys(COMPOSED, container))
+                continue
             with open(log_dir / f'{name}.log', 'w') as log:
                 processes[name] = spawn(name, params, env, log, namespace)
     except BaseException:
@@ -361,8 +382,9 @@ def run_network(args):
     if bag.exists():
         raise ValueError(f'bag {bag} already exists')
     try:
-        processes, env, params, log_dir = start_network(scenario, timing, duration, bag,
-                                                        args.storage, args.domain)
+        processes, env, params, log_dir = start_network(
+            scenario, timing, duration, bag, args.storage, args.domain,
+            compose=getattr(args, 'compose', False))
     except KeyboardInterrupt:
         print('amb run: interrupted before the nodes ran', file=sys.stderr)
         return 130
@@ -388,10 +410,10 @@ def run_network(args):
               file=sys.stderr)
     finally:
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # stop them all, in order
+        params.unlink(missing_ok=True)  # first: a node that finds it still there was orphaned
         try:
             codes = {name: stop(processes[name]) for name in STOP_ORDER}
         finally:
-            params.unlink(missing_ok=True)
             signal.signal(signal.SIGINT, previous)
     failed = {n: c for n, c in codes.items() if c not in (0, -2, 130)}
     if failed or not (bag / 'metadata.yaml').exists():
