@@ -114,6 +114,15 @@ def test_lockstep_network_equals_amb_sim_sample_for_sample(tmp_path):
                       (sensors.effort, run['currents']),
                       (data.joint('voltage').effort, run['voltage'])):
         assert np.all(np.abs(got - want) <= 1e-12 * np.maximum(np.abs(want), 1e-300))
+    # each loop topic carries one message per sample (the disturbance node's go out one ahead)
+    for topic in ('truth/rotor', 'truth/coils', 'flux', 'voltage', 'reference',
+                  'controller/state', 'sensor_injection'):
+        stamps = data.joint(topic).stamp_ns
+        ahead = 1 if topic == 'sensor_injection' else 0
+        assert len(stamps) == len(run['stamp_ns']) + ahead, topic
+        assert np.array_equal(stamps[:len(run['stamp_ns'])], run['stamp_ns']), topic
+    wrenches = data.wrenches['/disturbance'][0]
+    assert np.array_equal(wrenches, np.unique(wrenches)) and len(wrenches) == len(stamps)
 
 
 def test_law_switch_through_the_parameter_service_is_bumpless(lockstep):

@@ -77,7 +77,7 @@ class DisturbanceNode(AmbNode):
             return
         for k_stamp in (stamp, stamp + self.period_ns):
             if k_stamp in self.sent:
-                if k_stamp == stamp:  # a resend of sample k
+                if verdict == REPEAT and k_stamp == stamp:  # the plant asks for k again
                     self.pub_injection.publish(self.sent.get(k_stamp)[1])
                     self.pub_wrench.publish(self.sent.get(k_stamp)[0])
             elif self.sent_last is None or k_stamp > self.sent_last:
