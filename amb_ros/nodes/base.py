@@ -10,7 +10,8 @@ counted under ``rejected`` and logged (throttled, the reason shortened) and the 
 from rclpy.node import Node
 
 from .diagnostics import Diagnostics, RateMeter
-from .parameters import coerce_overrides, int_for_double, shorten
+from .parameters import shorten
+from .startup_checks import coerce_overrides, int_for_double
 from .sync import clock_is_timebase
 from ..core.wire import BadMessage
 

@@ -13,7 +13,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ..core.params import ParameterError
 from .diagnostics import startup_summary
-from .parameters import check_overrides, check_params_files, start_error
+from .startup_checks import check_overrides, check_params_files, start_error
 
 
 def make_executor():
