@@ -292,11 +292,13 @@ def test_diagnostics_carry_the_law_and_the_fallback_count(bags, rec):
     _, bulk, _ = bags
     with AnyReader([bulk], default_typestore=STORE) as reader:
         conns = [c for c in reader.connections if c.topic == '/diagnostics']
-        values = [{kv.key: kv.value for kv in reader.deserialize(raw, c.msgtype).status[0].values}
-                  for c, _, raw in reader.messages(connections=conns)]
+        statuses = [reader.deserialize(raw, c.msgtype).status[0]
+                    for c, _, raw in reader.messages(connections=conns)]
+    values = [{kv.key: kv.value for kv in status.values} for status in statuses]
+    assert {(s.name, s.hardware_id) for s in statuses} == {('amb sim: loop', rec.custom['model'])}
     laws = rec.laws
     for i, k in enumerate(range(0, len(laws), int(rec.rate_hz))):
-        assert values[i] == {'active_law': laws[k],
+        assert values[i] == {'node': 'amb sim', 'active_law': laws[k],
                              'touchdown': str(bool(rec['touchdown'][k])),
                              'fallbacks': str(int(rec['fallback'][:k + 1].sum()))}
 

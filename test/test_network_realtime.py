@@ -11,7 +11,6 @@ import subprocess
 import time
 
 import numpy as np
-import pytest
 
 from amb_ros.core.bag.reader import read_bag
 from amb_ros.tools.launcher import executable
@@ -88,8 +87,6 @@ def test_realtime_500hz_levitates_loses_nothing_and_survives_a_controller_kill(t
 
 
 @attempts
-@pytest.mark.xfail(strict=False, reason='the controller takes ~2 s and the estimator ~1 s to '
-                   'exit while a looping player restarts their stamps; to be fixed')
 def test_every_node_exits_within_a_second_on_sigint_and_sigterm(tmp_path, run_scenario):
     from amb_ros.core.bag.writer import write_recording
     bag = write_recording(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'play')

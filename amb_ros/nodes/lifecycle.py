@@ -112,10 +112,8 @@ def run_node(factory, args=None, kernels=False):
     kernels : bool
         Load the core's compiled kernels before joining the graph (the loop nodes).
 
-    Returns
-    -------
-    int
-        Exit code: 0, 1 when a node stopped on an error it reported, 2 on bad input.
+    The process ends here once everything is closed (``os._exit``), with exit code 0, 1 when a
+    node stopped on an error it reported, 2 on bad input.
 
     """
     stop = StopSignals()
@@ -176,10 +174,9 @@ def run_node(factory, args=None, kernels=False):
                 partial[0].destroy_node()
         rclpy.try_shutdown()
         orphan_cleanup(bool(stop))
-    if kernels:
-        # Everything is closed; skip the interpreter's teardown of the compiled kernels
-        # (0.3-0.6 s), so a loop node still exits well within a second of SIGINT/SIGTERM.
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
-    return code
+    # Everything is closed (the bag finalized, rclpy shut down); skip the interpreter's
+    # teardown: of the compiled kernels 0.3-0.6 s, of a recorder under a flood of messages
+    # ~5 s (rclpy's threads), so a node exits well within a second of SIGINT/SIGTERM.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -128,10 +128,11 @@ class PlayerNode(AmbNode):
         self.rate, self.loop = self.params.rate, self.params.loop
         offset, duration = self.params.start_offset, self.params.duration
         self.clock, self.paused = self.params.publish_clock, self.params.paused
+        self.summary = dict(bag=path, rate=self.rate, loop=self.loop, publish_clock=self.clock)
         self.wait_subscribers = self.params.wait_for_subscribers
         self.ready_since = None
         if not path:
-            raise ParameterError('parameter bag is required')
+            raise ParameterError('parameter bag: required (the bag folder to play)')
         try:
             reader = Reader(path)
             reader.open()

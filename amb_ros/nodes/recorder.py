@@ -180,6 +180,7 @@ class RecorderNode(AmbNode):
             self.create_timer(0.5, self.discover, clock=wall)
         self.create_timer(1.0, self.flush, clock=wall)
         self.start_diagnostics()
+        self.summary = dict(path=self.path, storage=storage, topics=topics or None)
 
     def subscribe(self, topic, msgtype):
         """Open a raw subscription; its bag connection follows at the first message."""

@@ -293,7 +293,7 @@ def wrench_message(store, stamp_ns, frame_id, force, torque):
     return store.serialize_cdr(msg, T.WRENCH)
 
 
-def diagnostics_message(store, stamp_ns, statuses):
+def diagnostics_message(store, stamp_ns, statuses, hardware_id=''):
     """
     CDR bytes of a ``diagnostic_msgs/DiagnosticArray``.
 
@@ -304,12 +304,15 @@ def diagnostics_message(store, stamp_ns, statuses):
     stamp_ns : int
         Header stamp [ns].
     statuses : list of (str, int, str, dict)
-        ``(name, level, message, values)`` per node.
+        ``(name, level, message, values)`` per node; the name as diagnostic_updater gives it
+        (``<node>: <task>``).
+    hardware_id : str
+        The rig (model name).
 
     """
     ty = store.types
     status = [ty['diagnostic_msgs/msg/DiagnosticStatus'](
-        level=int(level), name=name, message=message, hardware_id='amb_ros',
+        level=int(level), name=name, message=message, hardware_id=hardware_id,
         values=[ty['diagnostic_msgs/msg/KeyValue'](key=k, value=str(v))
                 for k, v in values.items()]) for name, level, message, values in statuses]
     msg = ty[T.DIAGNOSTICS](
@@ -428,9 +431,10 @@ class _Plan:
 
     def diagnostics(self, store, k):
         """CDR bytes of the ``/diagnostics`` message of sample ``k``."""
-        return diagnostics_message(store, int(self.samples[k]), [('amb sim', 0, 'ok', {
-            'active_law': self.law_at(k), 'touchdown': bool(self.touchdown[k]),
-            'fallbacks': int(self.fallbacks[k])})])
+        return diagnostics_message(store, int(self.samples[k]), [('amb sim: loop', 0, 'ok', {
+            'node': 'amb sim', 'active_law': self.law_at(k),
+            'touchdown': bool(self.touchdown[k]), 'fallbacks': int(self.fallbacks[k])})],
+            self.model)
 
 
 def _rows(values, n):
