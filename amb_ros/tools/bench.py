@@ -286,7 +286,7 @@ def _environ(**values):
 LOCKSTEP_RATE = re.compile(r'lockstep: (\d+) samples in ([0-9.]+) s of wall time')
 
 
-def _network_run(name, timing, duration, overrides, env):
+def _network_run(name, timing, duration, overrides, env, compose=False):
     """
     Run the network; return (samples per wall second, loop timing, bag recording).
 
@@ -302,7 +302,7 @@ def _network_run(name, timing, duration, overrides, env):
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
         procs, _, params, logs = start_network(scenario, timing, duration, bag,
-                                               domain=int(env['ROS_DOMAIN_ID']))
+                                               domain=int(env['ROS_DOMAIN_ID']), compose=compose)
         try:
             procs['plant'].wait(300)
         except subprocess.TimeoutExpired:
@@ -325,12 +325,14 @@ def _network_run(name, timing, duration, overrides, env):
         return rate, timing_stats, data
 
 
-#: Transport and QoS variants measured side by side (environment of every process).
+#: Transport, QoS and composition variants measured side by side: (environment of every
+#: process, estimator + controller + disturbance composed in one container).
 VARIANTS = {
-    'default (shared memory + UDP), reliable': {},
-    'shared memory only': {'FASTDDS_BUILTIN_TRANSPORTS': 'SHM'},
-    'UDP only': {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'},
-    'best effort': {'AMB_LOOP_RELIABILITY': 'best_effort'},
+    'default (shared memory + UDP), reliable': ({}, False),
+    'shared memory only': ({'FASTDDS_BUILTIN_TRANSPORTS': 'SHM'}, False),
+    'UDP only': ({'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}, False),
+    'best effort': ({'AMB_LOOP_RELIABILITY': 'best_effort'}, False),
+    'composed (--compose)': ({}, True),
 }
 
 
@@ -345,10 +347,11 @@ def bench_network(quick):
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     steps = 300 if quick else 2000
     print('\n## network lockstep (beam_pid, EventsExecutor, keep-last 1000, CDR bytes)')
-    for label, values in VARIANTS.items():
+    for label, (values, compose) in VARIANTS.items():
         with _environ(**values):
             run_env = dict(env, **values)
-            rate, _, data = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], run_env)
+            rate, _, _ = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], run_env,
+                                      compose)
             loop = _loop_chain(steps, run_env)
         if rate is None:
             print(f'{label:42s}: the network did not finish')
