@@ -108,7 +108,7 @@ class Peer:
             self.executor.spin_once(timeout_sec=0.01)
 
     def type_hash(self, topic):
-        """rclpy's type hash (``RIHS01_...``) of the publishers of ``topic``."""
+        """Return rclpy's type hash (``RIHS01_...``) of the publishers of ``topic``."""
         return {str(i.topic_type_hash) for i in self.node.get_publishers_info_by_topic(topic)}
 
     def close(self):

@@ -54,7 +54,7 @@ def _imports(path):
 
 def _sources():
     """
-    The core files the compiled kernels depend on, sorted.
+    Return the core files the compiled kernels depend on, sorted.
 
     Every module that uses this one (``jit``) defines kernels; numba also freezes the globals
     they read, so the modules those import, transitively, count too. The rest of the core (the

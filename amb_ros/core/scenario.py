@@ -135,6 +135,8 @@ class PlantNodeParams(RosParams):
                            'stopped)')
     wait_for_disturbance: bool = param(False, '', description='lockstep: wait for the '
                                        'disturbance of each sample', read_only=True)
+    wait_for_flux: bool = param(False, '', description='lockstep: wait for the flux estimate '
+                                'of each sample as well as its voltage', read_only=True)
     expected_subscribers: int = param(2, '', 0, 64, 'lockstep: sensors subscribers to wait '
                                       'for before the first sample', read_only=True)
     lockstep_timeout_s: float = param(5.0, 's', 1e-3, 3600.0, 'lockstep: longest wait for an '
