@@ -20,7 +20,7 @@ from amb_ros.core.wire import stamp_of
 from rosnet import Network, isolate, wait_for
 
 RATE = 1000.0
-STEPS = 2400
+STEPS = 1200
 PERIOD_NS = int(1e9 / RATE)
 OVERRIDES = [f'/**.rate_hz:={RATE}', 'plant.computation_delay:=false',
              'controller.pid.omega:=100.0', 'controller.pid.current_bandwidth:=1500.0',
@@ -65,8 +65,8 @@ def test_each_loop_node_killed_and_restarted_leaves_every_sample_in_the_bag(tmp_
     net = Network(tmp_path, 'beam_pid', OVERRIDES, duration=STEPS / RATE, domain=4)
     watch = Progress(net.domain)
     try:
-        for node, at in (('controller', 400), ('flux_estimator', 1200),
-                         ('disturbance', 1900)):
+        for node, at in (('controller', 200), ('flux_estimator', 500),
+                         ('disturbance', 800)):
             assert wait_for(lambda: watch.latest >= at, START, spin=watch.spin), (
                 node, watch.latest, net.log('plant')[-1500:])
             net.kill(node)

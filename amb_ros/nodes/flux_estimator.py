@@ -78,6 +78,8 @@ class FluxEstimatorNode(AmbNode):
         if verdict == REPEAT:
             if self.last is not None and meas.stamp_ns == self.last[0]:
                 self.pub.publish(self.last[1])  # a resend: answer the same again
+            else:  # the plant still waits for a sample held for a voltage that was lost
+                self.estimate(self.join.complete(meas.stamp_ns, ('sensors',)))
             return
         if verdict == RESTART:
             self.get_logger().warn(f'the sensor stamps went back to {meas.stamp_ns} ns: plant '
