@@ -17,7 +17,7 @@ import rclpy
 import rclpy.executors
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from amb_ros.core.bag.reader import read_bag
@@ -102,7 +102,8 @@ class Peer:
         self.diagnostics = {}
         self.levels = {}
         self.rotor, self.flux = [], []
-        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)  # as the loop: recorded
         self.pubs = {name: self.node.create_publisher(kind, name, qos) for name, kind in (
             ('sensors', JointState), ('flux', JointState), ('voltage', JointState),
             ('disturbance', WrenchStamped), ('sensor_injection', JointState))}

@@ -129,7 +129,11 @@ def run_node(factory, args=None, kernels=False):
         check_params_files(args)
         if kernels:
             from ..core.warmup import compile_kernels
+            stop.deferred = True  # numba's callbacks would print a KeyboardInterrupt and go on
             compile_kernels(stretch=False)
+            stop.deferred = False
+            if stop:
+                raise KeyboardInterrupt
         started = None  # rclpy.init refusing the command line is bad input
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         started = True

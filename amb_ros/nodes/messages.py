@@ -15,9 +15,10 @@ from ..core.wire import JointWire
 #: Loop topics: reliable, keep-last 1000, transient local. A lockstep loop has one sample in
 #: flight; in realtime the writer's history must cover the recorder's longest stall (a 200 ms
 #: pause of a Python process at 500 Hz is 100 samples, and keep-last 100 lost samples then).
-#: Transient local offers that history to a transient-local reader that matches late (rosbag2
-#: subscribes so when every publisher offers it). The loop nodes' own inputs are volatile
-#: (``INPUT_QOS``): a restarted node starts from the present sample.
+#: Transient local hands that history to a reader that matches late: the recorder subscribes
+#: with this profile, so it gets the samples of a node it matched after they were sent. The
+#: loop nodes' own inputs are volatile (``INPUT_QOS``): a restarted node starts from the present
+#: sample.
 #: ``AMB_LOOP_RELIABILITY=best_effort`` switches the loop topics to best effort, for the
 #: measurement of what reliability costs (``amb bench``); reliable is the choice.
 _CHOICES = {'reliable': ReliabilityPolicy.RELIABLE, 'best_effort': ReliabilityPolicy.BEST_EFFORT}
@@ -31,10 +32,6 @@ LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=R
 #: samples instead of a backlog (deep queues made the realtime loop unstable).
 INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=RELIABILITY,
                        durability=DurabilityPolicy.VOLATILE)
-#: The recorder's subscriptions of the loop topics: deep like the writers, volatile so that a
-#: volatile writer (a user's tool, a test peer) is recorded too.
-RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=RELIABILITY,
-                        durability=DurabilityPolicy.VOLATILE)
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -23,8 +23,9 @@ Bag times are kept non-decreasing per topic (a message behind the topic's last b
 0.1 s gets the last one's time; a clock that jumps back further, as a restarted lockstep
 plant's or a looped replay's, is followed).
 
-QoS. The recorder subscribes to the loop topics reliable, keep-last 1000 and volatile
-(``messages.RECORD_QOS``: a volatile writer, such as a user's tool, is recorded too), to
+QoS. The recorder subscribes to the loop topics as the loop publishes them (reliable,
+keep-last 1000, transient local: a writer it matches late still hands over its last 1000
+samples; a volatile writer, such as a user's ``ros2 topic pub``, is not recorded), to
 ``controller/active_law`` latched, to ``/diagnostics`` volatile and to a discovered topic
 as its publishers offer (reliable and transient local only if all of them are). Each topic's
 bag connection is made at its first message and records as
@@ -50,7 +51,7 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
 
 from .base import AmbNode
 from .lifecycle import run_node
-from .messages import LATCHED_QOS, RECORD_QOS
+from .messages import LATCHED_QOS, LOOP_QOS
 from ..core.bag import topics as T
 from ..core.bag.writer import open_writer, typestore
 from ..core.params import Params, param
@@ -200,8 +201,8 @@ class RecorderNode(AmbNode):
         elif topic == '/diagnostics':
             qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
-        elif topic in self.loop_topics:  # volatile: a volatile writer (a user's tool, a test
-            qos = RECORD_QOS               # peer) is recorded too; transient local shuts it out
+        elif topic in self.loop_topics:  # transient local: a writer matched late (a node
+            qos = LOOP_QOS                 # restarted into the loop) still hands its samples
         else:  # discovered: as its publishers offer (rosbag2 adapts the same way)
             qos = adapted_qos(self.get_publishers_info_by_topic(topic))
         self.qos[topic] = qos

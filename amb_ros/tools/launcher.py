@@ -24,6 +24,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -307,6 +308,27 @@ def annotate_bag(bag, scenario, timing, overrides=()):
 COMPOSED = ('flux_estimator', 'controller', 'disturbance')
 
 
+def _compile_kernels():
+    """
+    Compile (or load) the core's kernels; a Ctrl-C meanwhile is raised once they are done.
+
+    A KeyboardInterrupt raised inside numba's callbacks is printed and dropped by ctypes, and
+    the run would go on.
+    """
+    from ..core.warmup import compile_kernels
+    if threading.current_thread() is not threading.main_thread():
+        compile_kernels(stretch=False)
+        return
+    interrupted = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
+    try:
+        compile_kernels(stretch=False)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if interrupted:
+        raise KeyboardInterrupt
+
+
 def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, log_dir=None,
                   compose=False):
     """
@@ -339,8 +361,7 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
         Run the ``COMPOSED`` nodes in one process.
 
     """
-    from ..core.warmup import compile_kernels
-    compile_kernels(stretch=False)  # the nodes then load the cache instead of compiling
+    _compile_kernels()  # the nodes then load the cache instead of compiling
     namespace = scenario.namespace
     env = isolated_env(free_domain(domain, namespace=namespace))
     params = params_file(scenario, timing, duration, bag, storage, namespace)
