@@ -152,10 +152,14 @@ def rig_bag(peer, tmp_path_factory):
         '-p', f'path:={bag}', '-p', 'use_sim_time:=true', '-p', 'max_bag_duration:=0.2'],
         stdout=log, stderr=subprocess.STDOUT)
     try:
-        assert wait_for(lambda: pubs['clock'].get_subscription_count() >= 2 and all(
-            pubs[k].get_subscription_count() >= 1 for k in ('sensors', 'disturbance', 'law')),
-            60, spin=peer.spin), ('the recorder did not subscribe: '  # clock: raw, sim time
+        # one clock subscription: the raw one it records also drives its sim time
+        assert wait_for(lambda: all(
+            pubs[k].get_subscription_count() >= 1
+            for k in ('clock', 'sensors', 'disturbance', 'law')),
+            60, spin=peer.spin), ('the recorder did not subscribe: '
                                   + (root / 'recorder.log').read_text())
+        peer.spin(0.2)
+        assert pubs['clock'].get_subscription_count() == 1
         peer.spin(0.5)
         for k in range(SAMPLES):
             ns = k * DT

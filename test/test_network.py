@@ -21,6 +21,7 @@ from std_msgs.msg import String
 from amb_ros.core.bag.reader import read_bag
 from amb_ros.core.scenario import Scenario
 from amb_ros.core.simulation import simulate
+from amb_ros.nodes.disturbance import LEAD
 from rosnet import Network, isolate, wait_for
 
 isolate()
@@ -100,7 +101,8 @@ def lockstep(tmp_path_factory):
 
 
 def test_lockstep_network_equals_amb_sim_sample_for_sample(tmp_path):
-    overrides = ['disturbance.start_time:=0.01']
+    # the blended estimator: the one that reads the voltage of the sample before
+    overrides = ['disturbance.start_time:=0.01', 'flux_estimator.method:=blended']
     net = Network(tmp_path, 'beam_pid', overrides, 'lockstep', duration=0.03, domain=2)
     try:
         assert net.wait_plant(60.0) == 0, net.log('plant')
@@ -112,13 +114,14 @@ def test_lockstep_network_equals_amb_sim_sample_for_sample(tmp_path):
     assert np.array_equal(sensors.stamp_ns, run['stamp_ns'])
     for got, want in ((sensors.position, run['gaps']), (sensors.velocity, run['gap_rates']),
                       (sensors.effort, run['currents']),
-                      (data.joint('voltage').effort, run['voltage'])):
+                      (data.joint('voltage').effort, run['voltage']),
+                      (data.joint('flux').position, run['flux_est'])):
         assert np.all(np.abs(got - want) <= 1e-12 * np.maximum(np.abs(want), 1e-300))
-    # each loop topic carries one message per sample (the disturbance node's go out one ahead)
+    # each loop topic carries one message per sample (the disturbance node's go out ahead)
     for topic in ('truth/rotor', 'truth/coils', 'flux', 'voltage', 'reference',
                   'controller/state', 'sensor_injection'):
         stamps = data.joint(topic).stamp_ns
-        ahead = 1 if topic == 'sensor_injection' else 0
+        ahead = LEAD if topic == 'sensor_injection' else 0
         assert len(stamps) == len(run['stamp_ns']) + ahead, topic
         assert np.array_equal(stamps[:len(run['stamp_ns'])], run['stamp_ns']), topic
     wrenches = data.wrenches['/disturbance'][0]

@@ -4,7 +4,8 @@
 It publishes ``disturbance`` and ``sensor_injection``; every setting changes at runtime.
 
 lockstep: it answers each ``/clock`` tick of the plant with the wrench and injection of that
-sample time and of the next one (published ahead, so the plant need not wait for it).
+sample time and of the next ``LEAD`` ones (published ahead: the plant never waits for them, and
+this node is off the loop's critical path).
 realtime: a wall timer at ``rate_hz`` publishes them stamped with the present time, measured
 from the first tick. A ``/clock`` stamp far ahead of the present or older than the last one
 is refused and counted (``sync.StampGate``); a plant restart (the clock from 0 again) is
@@ -25,6 +26,8 @@ from ..core.params import lookup
 from ..core.plants import PLANTS
 from ..core.wire import ClockWire, JointWire, WrenchWire
 from .sync import ACCEPTED, REPEAT, RESTART, StampStore, window_gate
+
+LEAD = 2  # lockstep: samples published ahead of the plant's /clock (< sync.AHEAD_SAMPLES)
 
 
 class DisturbanceNode(AmbNode):
@@ -56,7 +59,7 @@ class DisturbanceNode(AmbNode):
 
     def on_clock(self, data):
         """
-        Answer /clock of sample k, and publish sample k+1 ahead (one hop less per sample).
+        Answer /clock of sample k, and publish up to sample k + ``LEAD`` ahead.
 
         Samples go out in order, each once (the noise must not advance twice); a repeated tick
         is answered from the cache. A parameter change therefore acts one sample later.
@@ -75,7 +78,7 @@ class DisturbanceNode(AmbNode):
             self.get_logger().warn(f'/clock {stamp} ns refused ({verdict}: present '
                                    f'{self.gate.last} ns)', throttle_duration_sec=1.0)
             return
-        for k_stamp in (stamp, stamp + self.period_ns):
+        for k_stamp in range(stamp, stamp + (LEAD + 1) * self.period_ns, self.period_ns):
             if k_stamp in self.sent:
                 if verdict == REPEAT and k_stamp == stamp:  # the plant asks for k again
                     self.pub_injection.publish(self.sent.get(k_stamp)[1])

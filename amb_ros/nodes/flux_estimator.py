@@ -1,14 +1,19 @@
 """
 ``flux_estimator`` node: ``sensors`` in, ``flux`` out (same stamp), method changeable at runtime.
 
-It propagates with the voltage of the previous sample; in lockstep it holds sensor sample k
-until the voltage stamped k-1 has arrived, so the result does not depend on message order.
+The ``blended`` method propagates with the voltage of the previous sample: from the first time
+it is chosen the node subscribes to ``voltage`` (transient local, so a subscription made while
+the loop runs still gets the last voltages), and in lockstep it then holds sensor sample k until
+the voltage stamped k-1 has arrived, so the result does not depend on message order. The
+``algebraic`` map needs no voltage: a node that never ran ``blended`` does not subscribe to it
+(one delivery less per sample).
 Stamps pass ``sync.StampGate`` (a sample far ahead or older than the last one is refused and
 counted, a plant restart resets the filter and is followed); voltages beyond the largest
 command a controller can send (``sync.COMMAND_MAX``) are refused and counted, and the
 voltages kept by stamp are a bounded store.
 """
 
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 
 from .base import AmbNode
@@ -20,6 +25,12 @@ from ..core.estimators import EstimatorParams, FluxEstimator
 from ..core.signals import Measurement
 from ..core.wire import JointWire
 from .sync import ACCEPTED, COMMAND_MAX, REPEAT, RESTART, SampleJoin, window_gate
+
+#: The voltage subscription: transient local, so one made while the loop runs gets the last
+#: voltages the controller sent (the one of the sample before included).
+VOLTAGE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=INPUT_QOS.depth,
+                         reliability=INPUT_QOS.reliability,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class FluxEstimatorNode(AmbNode):
@@ -47,10 +58,22 @@ class FluxEstimatorNode(AmbNode):
                       T.FLUX: JointWire(T.FLUX, plant.COILS, plant.NAME)}
         self.pub = self.create_publisher(JointState, 'flux', LOOP_QOS)
         self.subscribe_bytes(JointState, 'sensors', self.on_sensors, INPUT_QOS)
-        self.subscribe_bytes(JointState, 'voltage', self.on_voltage, INPUT_QOS)
-        stage_changes(self, self.estimator.prepare, self.estimator.commit)
+        self.voltage_sub = None
+        self.follow_method(params.method)
+        stage_changes(self, self.estimator.prepare, self.commit)
         self.start_diagnostics()
         self.summary = dict(rig=model, rate_hz=rate, timing=self.timing, method=params.method)
+
+    def follow_method(self, method):
+        """Subscribe to ``voltage`` once a method that propagates with it is chosen."""
+        if method == 'blended' and self.voltage_sub is None:
+            self.voltage_sub = self.subscribe_bytes(JointState, 'voltage', self.on_voltage,
+                                                    VOLTAGE_QOS)
+
+    def commit(self, prepared):
+        """Commit a parameter set (``EstimatorParams``, applied at the next sample)."""
+        self.estimator.commit(prepared)
+        self.follow_method(prepared.method)
 
     def on_voltage(self, data):
         taken = self.take(self.wires[T.VOLTAGE], data, 'voltage')
@@ -97,8 +120,12 @@ class FluxEstimatorNode(AmbNode):
         self.estimate(self.join.put('sensors', meas.stamp_ns, meas, self.needs))
 
     def needs(self, stamp):
-        """Parts sample ``stamp`` waits for: lockstep, the voltage of k-1 but at the first."""
-        if self.timing == 'lockstep' and stamp != self.first:
+        """
+        Parts sample ``stamp`` waits for.
+
+        In lockstep, once subscribed to ``voltage``, the voltage of k-1 (not at the first).
+        """
+        if self.timing == 'lockstep' and self.voltage_sub is not None and stamp != self.first:
             return ('sensors', 'voltage')
         return ('sensors',)
 

@@ -30,7 +30,6 @@ import time
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -103,6 +102,7 @@ class PlantNode(AmbNode):
         self.wrenches, self.injections = StampStore(), StampStore()  # lockstep: by stamp
         self.injection = np.zeros(self.plant.ndof)
         self.cached = None
+        self.clock_sent = None  # lockstep: the stamp /clock was last published for [ns]
         self.start_ns = 0
         self.state = 'starting'
         self.ready_since = None
@@ -245,8 +245,8 @@ class PlantNode(AmbNode):
         """Stamp of the present sample k [ns]."""
         return self.start_ns + self.runner.stamp_ns
 
-    def publish_sample(self):
-        """Measure sample k and publish sensors and truth."""
+    def publish_sample(self, clock=False):
+        """Measure sample k and publish sensors (then ``/clock`` if ``clock``) and truth."""
         runner = self.runner
         runner.injection = self.injection
         if self.cached is not None and self.cached[0] == runner.k:
@@ -259,6 +259,9 @@ class PlantNode(AmbNode):
             coils = w[T.TRUTH_COILS].encode(ns, truth['flux'], truth['force'])
             self.cached = (runner.k, (sensors, rotor, coils))
         self.pub_sensors.publish(sensors)
+        if clock:
+            self.publish_clock()
+            self.clock_sent = self.sample_stamp()
         self.pub_rotor.publish(rotor)
         self.pub_coils.publish(coils)
 
@@ -282,8 +285,9 @@ class PlantNode(AmbNode):
         List what the loop still lacks before the first sample (empty when ready).
 
         E = ``expected_subscribers`` (estimator, controller, and a recorder when 3): E
-        sensors subscribers and E voltage subscribers (the plant's own among them), the
-        voltage and flux publishers, E - 1 flux subscribers, E - 2 subscribers of the truth
+        sensors subscribers and E - 1 voltage subscribers (the plant's own among them; the
+        estimator reads the voltage only for its ``blended`` method), the voltage and flux
+        publishers, E - 1 flux subscribers, E - 2 subscribers of the truth
         topics (the recorder), and every subscriber the graph shows on the plant's topics
         matched to its publisher.
         """
@@ -296,7 +300,7 @@ class PlantNode(AmbNode):
 
         need('sensors subscribers', self.pub_sensors.get_subscription_count(), e)
         need('voltage publishers', self.count_publishers('voltage'), 1)
-        need('voltage subscribers', self.count_subscribers('voltage'), e)
+        need('voltage subscribers', self.count_subscribers('voltage'), e - 1)
         need('flux publishers', self.count_publishers('flux'), 1)
         need('flux subscribers', self.count_subscribers('flux'), e - 1)
         if self.wait_disturbance:
@@ -398,15 +402,21 @@ class PlantNode(AmbNode):
         self.pub_clock.publish(ClockWire.encode(self.sample_stamp()))
 
     def lockstep_clock(self):
-        """Publish /clock of sample k, then wait for its disturbance (or measure)."""
+        """
+        Begin sample k: measure it when its disturbance is here, else ask with ``/clock``.
+
+        The sensors go out first (the critical path: estimator and controller); ``/clock``,
+        which wakes the disturbance node and the recorder, follows them.
+        """
         self.progress = time.monotonic()
         self.created = time.monotonic()
         self.reported_missing = self.created
         self.resend_after = 0.5
         ns = self.sample_stamp()
-        self.publish_clock()
         if self.wait_disturbance and (ns not in self.wrenches or ns not in self.injections):
             self.state = 'wait_disturbance'
+            self.publish_clock()
+            self.clock_sent = ns
         else:
             self.lockstep_measure()
 
@@ -419,7 +429,7 @@ class PlantNode(AmbNode):
         for store in (self.wrenches, self.injections):
             store.discard(lambda s: s < ns)
         self.state = 'wait_voltage'
-        self.publish_sample()
+        self.publish_sample(clock=self.clock_sent != ns)
         if self.answered():  # already
             self.lockstep_advance()
 
@@ -432,12 +442,6 @@ class PlantNode(AmbNode):
                                    f'time ({self.runner.k / max(wall, 1e-9):.0f} samples/s)')
             return
         self.lockstep_clock()
-
-    def close(self):
-        """After the last of ``run_steps``: let the subscribers acknowledge it (at most 1 s)."""
-        if self.finished and self.state != 'timed_out':
-            for pub in (self.pub_sensors, self.pub_rotor, self.pub_coils):
-                pub.wait_for_all_acked(Duration(seconds=1.0))
 
     # -- health ----------------------------------------------------------------------------
     def status(self):

@@ -17,14 +17,16 @@ On sim time (``use_sim_time:=true``, as ``amb run`` starts it in lockstep; ``ros
 DiagnosticArray, ...) gets its header stamp, a ``rosgraph_msgs/Clock`` its clock, any other
 (``controller/active_law``, ``/parameter_events``) the node's sim-time clock when it arrives;
 a header stamp more than a day off the sim clock (a node on the system clock) gets the sim
-clock too. A lockstep bag is thus on the timeline of ``amb sim``'s bags: the first sample at
+clock too. When it records the clock, that raw subscription sets its sim time (rclpy's own
+``/clock`` subscription is dropped: one delivery and one message object less per tick). A
+lockstep bag is thus on the timeline of ``amb sim``'s bags: the first sample at
 0 ns, its duration the rig time of the run, and ``player publish_clock:=true`` replays it.
 Bag times are kept non-decreasing per topic (a message behind the topic's last by less than
 0.1 s gets the last one's time; a clock that jumps back further, as a restarted lockstep
 plant's or a looped replay's, is followed).
 
 QoS. The recorder subscribes to the loop topics as the loop publishes them (reliable,
-keep-last 1000, transient local: a writer it matches late still hands over its last 1000
+keep-last 10000, transient local: a writer it matches late still hands over its last 10000
 samples; a volatile writer, such as a user's ``ros2 topic pub``, is not recorded), to
 ``controller/active_law`` latched, to ``/diagnostics`` volatile and to a discovered topic
 as its publishers offer (reliable and transient local only if all of them are). Each topic's
@@ -46,6 +48,7 @@ from dataclasses import dataclass
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
 
@@ -177,6 +180,10 @@ class RecorderNode(AmbNode):
             if msgtype:
                 self.subscribe(topic, msgtype)
         self.pending = {t for t, ty in wanted.items() if not ty}
+        if self.sim_time and self.clock_topic in self.types:
+            # the clock it records drives its sim time: rclpy's own /clock subscription (a
+            # second delivery and a message object per tick) is dropped
+            self._time_source.detach_node()
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # not sim time: it may stand still
         if self.every or self.pending:
             self.create_timer(0.5, self.discover, clock=wall)
@@ -210,6 +217,8 @@ class RecorderNode(AmbNode):
         def write(data, topic=topic):
             if self.writer is None:
                 return
+            if topic == self.clock_topic and self.sim_time:
+                self.follow_recorded_clock(data)
             stamp = self.bag_time(topic, data)
             conn = self.connections.get(topic) or self.connect(topic)
             if self.file_start is None:
@@ -231,6 +240,12 @@ class RecorderNode(AmbNode):
             topic, self.types[topic], typestore=self.store,
             offered_qos_profiles=offers or [bag_qos(self.qos[topic])])
         return self.connections[topic]
+
+    def follow_recorded_clock(self, data):
+        """Set the node's sim time from a recorded ``/clock`` message (CDR bytes)."""
+        if len(data) >= 12 and data[1] in _STAMP:
+            sec, nsec = _STAMP[data[1]].unpack_from(data, 4)
+            self.get_clock().set_ros_time_override(Time(seconds=sec, nanoseconds=nsec))
 
     def bag_time(self, topic, data):
         """Bag time of a message [ns] (see the module docstring), non-decreasing per topic."""
