@@ -51,6 +51,7 @@ BAD = [
     ('disturbance', ['-p', 'model:=nope'], 'model', 'unknown plant model'),
     ('recorder', ['-p', 'topics:=[/a,,b]', '-p', 'path:=/nonexistent/bag'], 'topics',
      'cannot parse -p topics:='),
+    ('recorder', ['-p', 'realtime_priority:=120'], 'realtime_priority', 'outside'),
 ]
 
 

@@ -7,13 +7,20 @@ counted under ``rejected`` and logged (throttled, the reason shortened) and the 
 ``lifecycle.run_node`` spins a node until ``finished`` and exits with ``exit_code``.
 """
 
+import time
+
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from .diagnostics import Diagnostics, RateMeter
+from .messages import LOOP_QOS
 from .parameters import shorten
+from .scheduling import declare_priority
 from .startup_checks import coerce_overrides, int_for_double
 from .sync import clock_is_timebase
 from ..core.wire import BadMessage
+
+ACK_WAIT_S = 0.5  # longest wait at close for the readers to acknowledge the samples sent [s]
 
 
 class AmbNode(Node):
@@ -39,6 +46,8 @@ class AmbNode(Node):
         self.diagnostics = None
         self.trust_clock = False  # the node's clock is the stamps' timebase (follow_clock)
         self.summary = {}         # what the start-up line says (rig, rate, timing, law, ...)
+        self.realtime_priority = declare_priority(self)
+        self.scheduler = 'normal'  # what run_node could set up (scheduling.apply_priority)
 
     def declare_parameters(self, namespace, parameters, ignore_override=False):
         """Declare as rclpy does; an integer override of a double parameter is that double."""
@@ -98,4 +107,22 @@ class AmbNode(Node):
                                throttle_duration_sec=1.0)
 
     def close(self):
-        """Release what the node holds before it is destroyed (nothing by default)."""
+        """
+        Before the node is destroyed: in lockstep, let the readers acknowledge the loop samples.
+
+        A reliable writer that goes away takes its unacknowledged samples with it, so a
+        recorder still behind the loop (``amb run`` stops it last) would lose the tail of a
+        run. Each loop publisher (``LOOP_QOS``) is waited for in turn, ``ACK_WAIT_S`` at most
+        in all. Not in realtime, where a publisher that runs on its own timer may have sent to
+        a reader that is gone (its samples are never acknowledged), nor for the low-rate
+        topics, whose acknowledgements wait for the writer's periodic heartbeat.
+        """
+        if getattr(self, 'timing', None) != 'lockstep':
+            return
+        deadline = time.monotonic() + ACK_WAIT_S
+        for pub in self.publishers:
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                break
+            if pub.qos_profile == LOOP_QOS:
+                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))

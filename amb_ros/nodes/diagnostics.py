@@ -47,9 +47,10 @@ class Diagnostics:
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def publish(self):
-        """Publish the present status (the node's full name under ``node``)."""
+        """Publish the present status (the node's full name under ``node``, ``scheduler``)."""
         level, message, values = self.values()
-        values = dict(values, node=self.node.get_fully_qualified_name())
+        values = dict(values, node=self.node.get_fully_qualified_name(),
+                      scheduler=getattr(self.node, 'scheduler', 'normal'))
         status = DiagnosticStatus(level=bytes([level]), name=self.name, message=message,
                                   hardware_id=self.hardware_id,
                                   values=[KeyValue(key=k, value=str(v))

@@ -13,6 +13,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ..core.params import ParameterError
 from .diagnostics import startup_summary
+from .scheduling import apply_priority
 from .startup_checks import check_overrides, check_params_files, start_error
 
 
@@ -94,6 +95,24 @@ def _build(factory, partial):
     return node
 
 
+def schedule(nodes):
+    """
+    Put the process on ``SCHED_FIFO`` at the highest ``realtime_priority`` of its nodes.
+
+    A refusal is said once per node (warning) and on ``/diagnostics`` (``scheduler``); the
+    nodes run on the normal scheduler then.
+    """
+    priority = max(node.realtime_priority for node in nodes)
+    scheduler = apply_priority(priority)
+    for node in nodes:
+        node.scheduler = scheduler
+        if priority > 0:
+            node.summary['scheduler'] = scheduler
+        if scheduler.startswith('refused'):
+            node.get_logger().warn(f'realtime_priority {priority} {scheduler}; running on the '
+                                   f'normal scheduler')
+
+
 def run_node(factory, args=None, kernels=False):
     """
     Spin a node (or several) with the Jazzy ``main()`` idiom and a finite timeout.
@@ -145,6 +164,7 @@ def run_node(factory, args=None, kernels=False):
             partial.clear()
             check_overrides(nodes[-1], args)
         if nodes and not stop:
+            schedule(nodes)
             for node in nodes:  # every check passed: say what runs
                 startup_summary(node, **node.summary)
             executor = make_executor()

@@ -296,6 +296,10 @@ def build_parser():
             p.add_argument('--compose', action='store_true',
                            help='run the estimator, controller and disturbance in one process '
                                 '(container, one executor: faster, less isolated)')
+            p.add_argument('--realtime-priority', type=int, default=0, metavar='P',
+                           help='run every node on SCHED_FIFO at priority P (1..99; needs '
+                                'CAP_SYS_NICE or an rtprio limit; default 0: the normal '
+                                'scheduler)')
             p.add_argument('--namespace', metavar='NS',
                            help='run the rig as /NS/<node> (-r __ns:=/NS) on its own clock '
                                 '(-r /clock:=/NS/clock), beside other rigs on one domain')

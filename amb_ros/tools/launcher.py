@@ -33,6 +33,7 @@ import yaml
 from ..core.bag.reader import read_bag
 from ..core.params import ParameterError
 from ..core.scenario import NODES, Scenario, node_fqn, normalize_namespace
+from ..nodes.scheduling import PRIORITY_MAX
 
 START_ORDER = ('recorder', 'controller', 'flux_estimator', 'disturbance', 'plant')
 STOP_ORDER = ('plant', 'disturbance', 'controller', 'flux_estimator', 'recorder')
@@ -213,7 +214,7 @@ def spawn(name, params, env, log, namespace=None, args=()):
                             preexec_fn=lambda: _child_setup(parent))
 
 
-def params_file(scenario, timing, duration, bag, storage, namespace=None):
+def params_file(scenario, timing, duration, bag, storage, namespace=None, priority=0):
     """
     Write the scenario (overrides applied) as a ROS params file for this run.
 
@@ -238,6 +239,8 @@ def params_file(scenario, timing, duration, bag, storage, namespace=None):
         ``mcap`` or ``sqlite3``.
     namespace : str, optional
         The rig's namespace (default: the scenario's).
+    priority : int
+        ``realtime_priority`` of every node (0: the normal scheduler).
 
     Returns
     -------
@@ -254,6 +257,8 @@ def params_file(scenario, timing, duration, bag, storage, namespace=None):
         values['timing'] = timing
         if timing == 'lockstep' and node == 'recorder':
             values['use_sim_time'] = True
+        if priority:
+            values['realtime_priority'] = int(priority)
         nodes[node] = values
     plant = nodes['plant']
     plant['expected_subscribers'] = 3
@@ -330,7 +335,7 @@ def _compile_kernels():
 
 
 def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, log_dir=None,
-                  compose=False):
+                  compose=False, priority=0):
     """
     Start the five nodes; return ``(processes, env, params path, log folder)``.
 
@@ -359,12 +364,14 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
         Folder of the node logs (default: a new temporary folder).
     compose : bool
         Run the ``COMPOSED`` nodes in one process.
+    priority : int
+        ``realtime_priority`` of every node (0: the normal scheduler).
 
     """
     _compile_kernels()  # the nodes then load the cache instead of compiling
     namespace = scenario.namespace
     env = isolated_env(free_domain(domain, namespace=namespace))
-    params = params_file(scenario, timing, duration, bag, storage, namespace)
+    params = params_file(scenario, timing, duration, bag, storage, namespace, priority)
     processes = {}
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='amb_run_logs_'))
     try:
@@ -402,10 +409,14 @@ def run_network(args):
               f'(write them as /**/{plain[0]})', file=sys.stderr)
     if bag.exists():
         raise ValueError(f'bag {bag} already exists')
+    priority = getattr(args, 'realtime_priority', 0)
+    if not 0 <= priority <= PRIORITY_MAX:
+        raise ValueError(f'--realtime-priority {priority}: not in 0..{PRIORITY_MAX}')
     try:
         processes, env, params, log_dir = start_network(
             scenario, timing, duration, bag, args.storage, args.domain,
-            compose=getattr(args, 'compose', False))
+            compose=getattr(args, 'compose', False),
+            priority=priority)
     except KeyboardInterrupt:
         print('amb run: interrupted before the nodes ran', file=sys.stderr)
         return 130
