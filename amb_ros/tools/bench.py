@@ -6,10 +6,12 @@ without the bag, against a bare compiled RK4 loop of the same plant), ``laws`` (
 per sample of each law against the PID on the same rig, and of each plant step against the
 beam), ``bag`` (the CDR codec against rosbags' serializer; the bulk bag writer against
 rosbags' Writer fed ready bytes), ``analyze`` (a 60 s, 1 kHz bag against rosbags'
-deserializer), ``network`` (lockstep steps/s of the node network against a bare rclpy chain
+deserializer), ``network`` (lockstep steps/s of the node network against its transport floor
+(``transport_floor``: the same processes, topics and QoS doing no work) and a bare rclpy chain
 of three processes over the loop's critical path, measured back to back, for the default
-transports, shared memory only, UDP only and best effort; CPU microseconds per sample of every
-node; realtime achieved rate, stale fraction and latency at 500 Hz, 1 kHz, 2 kHz),
+transports, shared memory only, UDP only, best effort, composed, and on SCHED_FIFO where the
+machine permits it; CPU microseconds per sample of every node beside the floor's; realtime
+achieved rate, stale fraction and latency at 500 Hz, 1 kHz, 2 kHz beside the floor's),
 ``levitate`` (the realtime scenario ``beam_pid_1khz`` for 60 s: rate, stale fraction, margin to
 the backup stops), ``soak`` (the network in realtime for 10 minutes, 1 with ``--quick``,
 ``AMB_SOAK_MINUTES`` to choose: the resident memory slope of every node, from
@@ -236,7 +238,7 @@ def cpu_s(pid):
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def _lockstep_cpu(name, duration, env):
+def _lockstep_cpu(name, duration, env, priority=0):
     """
     CPU seconds of every node over a lockstep run of ``duration`` [s] of rig time.
 
@@ -247,7 +249,8 @@ def _lockstep_cpu(name, duration, env):
     scenario = Scenario.load(name)
     with tempfile.TemporaryDirectory() as tmp:
         procs, _, params, _ = start_network(scenario, 'lockstep', duration, Path(tmp) / 'bag',
-                                            domain=int(env['ROS_DOMAIN_ID']))
+                                            domain=int(env['ROS_DOMAIN_ID']),
+                                            priority=priority)
         cpu = {}
         try:
             plant = procs['plant']
@@ -286,7 +289,7 @@ def _environ(**values):
 LOCKSTEP_RATE = re.compile(r'lockstep: (\d+) samples in ([0-9.]+) s of wall time')
 
 
-def _network_run(name, timing, duration, overrides, env, compose=False):
+def _network_run(name, timing, duration, overrides, env, compose=False, priority=0):
     """
     Run the network; return (samples per wall second, loop timing, bag recording).
 
@@ -302,7 +305,8 @@ def _network_run(name, timing, duration, overrides, env, compose=False):
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
         procs, _, params, logs = start_network(scenario, timing, duration, bag,
-                                               domain=int(env['ROS_DOMAIN_ID']), compose=compose)
+                                               domain=int(env['ROS_DOMAIN_ID']), compose=compose,
+                                               priority=priority)
         try:
             procs['plant'].wait(300)
         except subprocess.TimeoutExpired:
@@ -325,62 +329,114 @@ def _network_run(name, timing, duration, overrides, env, compose=False):
         return rate, timing_stats, data
 
 
-#: Transport, QoS and composition variants measured side by side: (environment of every
-#: process, estimator + controller + disturbance composed in one container).
+def _bag_gaps(data, samples):
+    """Say which loop topics of a lockstep bag lack samples of ``samples`` ('' if none)."""
+    short = []
+    for topic in ('sensors', 'flux', 'voltage', 'reference'):
+        series = data.joint(topic)
+        n = 0 if series is None else len(series)
+        if n < samples:
+            short.append(f'{topic} {n}/{samples}')
+    return ('; bag lacks ' + ', '.join(short)) if short else ''
+
+
+def fifo_permitted():
+    """Whether this machine lets a process of ours run on SCHED_FIFO (tried on a child)."""
+    from ..nodes.scheduling import apply_priority
+    child = subprocess.Popen(['sleep', '5'])
+    try:
+        return apply_priority(1, child.pid).startswith('SCHED_FIFO')
+    finally:
+        child.kill()
+        child.wait()
+
+
+#: Transport, QoS, composition and scheduling variants measured side by side: (environment of
+#: every process, estimator + controller + disturbance in one container, realtime_priority).
 VARIANTS = {
-    'default (shared memory + UDP), reliable': ({}, False),
-    'shared memory only': ({'FASTDDS_BUILTIN_TRANSPORTS': 'SHM'}, False),
-    'UDP only': ({'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}, False),
-    'best effort': ({'AMB_LOOP_RELIABILITY': 'best_effort'}, False),
-    'composed (--compose)': ({}, True),
+    'default (shared memory + UDP), reliable': ({}, False, 0),
+    'shared memory only': ({'FASTDDS_BUILTIN_TRANSPORTS': 'SHM'}, False, 0),
+    'UDP only': ({'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}, False, 0),
+    'best effort': ({'AMB_LOOP_RELIABILITY': 'best_effort'}, False, 0),
+    'composed (--compose)': ({}, True, 0),
+    'SCHED_FIFO 50 (--realtime-priority 50)': ({}, False, 50),
+    'composed + SCHED_FIFO 50': ({}, True, 50),
 }
+FIFO = 50  # the realtime priority measured
+
+
+def _cpu_table(label, per_node):
+    shown = ', '.join(f'{n} {v:.0f}' for n, v in per_node.items())
+    print(f'{label:10s} CPU per sample [us]: {shown}; total {sum(per_node.values()):.0f}')
 
 
 def bench_network(quick):
     """
-    Lockstep network against the bare chains, per transport and QoS; CPU per sample; realtime.
+    Lockstep network against its transport floor and the bare chain; CPU per sample; realtime.
 
-    Every lockstep figure is a pair run back to back: the network, then the bare
-    three-process chain over the same critical path in the same environment.
+    Every lockstep figure is a triple run back to back in the same environment: the network;
+    its transport floor (``transport_floor``: the same five processes, topics, readers, QoS,
+    executor and scheduler, no work); the bare three-process chain over the critical path.
     """
+    from . import transport_floor
     env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    steps = 300 if quick else 2000
-    print('\n## network lockstep (beam_pid, EventsExecutor, keep-last 1000, CDR bytes)')
-    for label, (values, compose) in VARIANTS.items():
+    steps = 600 if quick else 6000
+    fifo = fifo_permitted()
+    if not fifo:
+        print('\nSCHED_FIFO is not permitted here (CAP_SYS_NICE or an rtprio limit): the FIFO '
+              'variants are left out')
+    print(f'\n## network lockstep (beam_pid, {steps} samples; EventsExecutor, keep-last 10000, '
+          f'CDR bytes)')
+    for label, (values, compose, priority) in VARIANTS.items():
+        if priority and not fifo:
+            continue
         with _environ(**values):
             run_env = dict(env, **values)
-            rate, _, _ = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], run_env,
-                                      compose)
+            rate, _, data = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], run_env,
+                                         compose, priority)
+            floor = transport_floor.run('lockstep', samples=steps, compose=compose,
+                                        priority=priority)['rate']
             loop = _loop_chain(steps, run_env)
         if rate is None:
             print(f'{label:42s}: the network did not finish')
             continue
-        print(f'{label:42s}: network {rate:5.0f} steps/s; bare chain {loop:5.0f} steps/s '
-              f'-> {rate / loop:.2f}')
+        print(f'{label:42s}: network {rate:5.0f} steps/s; floor {floor:5.0f}; bare chain '
+              f'{loop:5.0f} -> {rate / loop:.2f} of the chain, {rate / floor:.2f} of the floor'
+              f'{_bag_gaps(data, steps)}')
     chain = _echo_chain(4, steps, env)
     print(f'bare echo chain of 5 processes: {chain:.0f} steps/s')
-    short, long = _lockstep_cpu('beam_pid', steps / 20000.0, env), _lockstep_cpu(
-        'beam_pid', steps / 10000.0, env)  # the difference removes the startup
-    extra = steps - steps // 2
-    per_node = {n: (long[n] - short[n]) / extra * 1e6 for n in long
-                if long[n] is not None and short.get(n) is not None}
-    shown = ', '.join(f'{n} {v:.0f}' for n, v in per_node.items())
-    print(f'lockstep CPU per sample [us]: {shown}; total {sum(per_node.values()):.0f}')
-    print('\n## network realtime (beam_pid_1khz at each rate, 5 s from the first sample)')
-    for hz in (500, 1000, 2000):
-        achieved, stats, _ = _network_run('beam_pid_1khz', 'realtime', 2.0 if quick else 5.0,
-                                          [f'/**.rate_hz:={hz:.1f}'], env)
-        if achieved is None:
-            print(f'realtime {hz:5d} Hz: the bag holds no samples')
-            continue
-        if stats['stale_fraction'] is None:  # no voltage answered a sample in the bag
-            print(f'realtime {hz:5d} Hz: plant ran at {achieved:7.1f} Hz '
-                  f'({achieved / hz:.3f}); no voltage matched a sample')
-            continue
-        print(f'realtime {hz:5d} Hz: plant ran at {achieved:7.1f} Hz ({achieved / hz:.3f}), '
-              f'stale {stats["stale_fraction"]:.4f}, latency p50 '
-              f'{stats["loop_latency_us_p50"]:.0f} us, p99 {stats["loop_latency_us_p99"]:.0f} us')
+    for priority in (0, FIFO) if fifo else (0,):
+        short, long = (_lockstep_cpu('beam_pid', n / 10000.0, env, priority)
+                       for n in (steps // 2, steps))  # the difference removes the startup
+        extra = steps - steps // 2
+        per_node = {n: (long[n] - short[n]) / extra * 1e6 for n in long
+                    if long[n] is not None and short.get(n) is not None}
+        floor = transport_floor.run('lockstep', samples=steps, priority=priority)['cpu_us']
+        tag = f'FIFO {priority}' if priority else 'normal'
+        _cpu_table(f'{tag}: network', per_node)
+        _cpu_table(f'{tag}: floor', floor)
+    print('\n## network realtime (beam_pid_1khz at each rate, 5 s from the first sample; floor: '
+          'the same topology, no work)')
+    for priority in (0, FIFO) if fifo else (0,):
+        for hz in (500, 1000, 2000):
+            tag = f'FIFO {priority}' if priority else 'normal'
+            achieved, stats, _ = _network_run('beam_pid_1khz', 'realtime', 2.0 if quick else 5.0,
+                                              [f'/**.rate_hz:={hz:.1f}'], env,
+                                              priority=priority)
+            floor = transport_floor.run('realtime', rate=hz, samples=int(hz * (2 if quick else 5)),
+                                        priority=priority)
+            where = f'floor {floor["rate"] / hz:.3f} of the rate, stale {floor["stale"]:.4f}'
+            if achieved is None:
+                print(f'{tag:7s} {hz:5d} Hz: the bag holds no samples; {where}')
+                continue
+            if stats['stale_fraction'] is None:  # no voltage answered a sample in the bag
+                print(f'{tag:7s} {hz:5d} Hz: plant ran at {achieved / hz:.3f} of the rate; no '
+                      f'voltage matched a sample; {where}')
+                continue
+            print(f'{tag:7s} {hz:5d} Hz: plant ran at {achieved / hz:.3f} of the rate, stale '
+                  f'{stats["stale_fraction"]:.4f}, latency p50 {stats["loop_latency_us_p50"]:.0f}'
+                  f' us, p99 {stats["loop_latency_us_p99"]:.0f} us; {where}')
 
 
 def bench_levitate(quick):
