@@ -365,6 +365,16 @@ VARIANTS = {
 FIFO = 50  # the realtime priority measured
 
 
+def _floor(timing, **options):
+    """Figures of one ``transport_floor`` run, or None (said) when its loop stalled."""
+    from . import transport_floor
+    try:
+        return transport_floor.run(timing, **options)
+    except RuntimeError as err:
+        print(f'transport floor ({timing}, {options}): {err}')
+        return None
+
+
 def _cpu_table(label, per_node):
     shown = ', '.join(f'{n} {v:.0f}' for n, v in per_node.items())
     print(f'{label:10s} CPU per sample [us]: {shown}; total {sum(per_node.values()):.0f}')
@@ -378,7 +388,6 @@ def bench_network(quick):
     its transport floor (``transport_floor``: the same five processes, topics, readers, QoS,
     executor and scheduler, no work); the bare three-process chain over the critical path.
     """
-    from . import transport_floor
     env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     steps = 600 if quick else 6000
@@ -395,15 +404,15 @@ def bench_network(quick):
             run_env = dict(env, **values)
             rate, _, data = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], run_env,
                                          compose, priority)
-            floor = transport_floor.run('lockstep', samples=steps, compose=compose,
-                                        priority=priority)['rate']
+            floor = _floor('lockstep', samples=steps, compose=compose, priority=priority)
             loop = _loop_chain(steps, run_env)
         if rate is None:
             print(f'{label:42s}: the network did not finish')
             continue
+        floor = floor['rate'] if floor else float('nan')
         print(f'{label:42s}: network {rate:5.0f} steps/s; floor {floor:5.0f}; bare chain '
-              f'{loop:5.0f} -> {rate / loop:.2f} of the chain, {rate / floor:.2f} of the floor'
-              f'{_bag_gaps(data, steps)}')
+              f'{loop:5.0f} -> {rate / loop:.2f} of the chain, {rate / floor:.2f} of the floor '
+              f'(the floor {floor / loop:.2f} of the chain){_bag_gaps(data, steps)}')
     chain = _echo_chain(4, steps, env)
     print(f'bare echo chain of 5 processes: {chain:.0f} steps/s')
     for priority in (0, FIFO) if fifo else (0,):
@@ -412,10 +421,11 @@ def bench_network(quick):
         extra = steps - steps // 2
         per_node = {n: (long[n] - short[n]) / extra * 1e6 for n in long
                     if long[n] is not None and short.get(n) is not None}
-        floor = transport_floor.run('lockstep', samples=steps, priority=priority)['cpu_us']
+        floor = _floor('lockstep', samples=steps, priority=priority)
         tag = f'FIFO {priority}' if priority else 'normal'
         _cpu_table(f'{tag}: network', per_node)
-        _cpu_table(f'{tag}: floor', floor)
+        if floor:
+            _cpu_table(f'{tag}: floor', floor['cpu_us'])
     print('\n## network realtime (beam_pid_1khz at each rate, 5 s from the first sample; floor: '
           'the same topology, no work)')
     for priority in (0, FIFO) if fifo else (0,):
@@ -424,9 +434,10 @@ def bench_network(quick):
             achieved, stats, _ = _network_run('beam_pid_1khz', 'realtime', 2.0 if quick else 5.0,
                                               [f'/**.rate_hz:={hz:.1f}'], env,
                                               priority=priority)
-            floor = transport_floor.run('realtime', rate=hz, samples=int(hz * (2 if quick else 5)),
-                                        priority=priority)
-            where = f'floor {floor["rate"] / hz:.3f} of the rate, stale {floor["stale"]:.4f}'
+            floor = _floor('realtime', rate=hz, samples=int(hz * (2 if quick else 5)),
+                           priority=priority)
+            where = (f'floor {floor["rate"] / hz:.3f} of the rate, stale {floor["stale"]:.4f}'
+                     if floor else 'floor stalled')
             if achieved is None:
                 print(f'{tag:7s} {hz:5d} Hz: the bag holds no samples; {where}')
                 continue

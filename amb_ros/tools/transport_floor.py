@@ -28,11 +28,13 @@ topic).
 
 import argparse
 import json
+import queue
 import shutil
 import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -41,6 +43,7 @@ from .launcher import free_domain, isolated_env
 ROLES = ('recorder', 'controller', 'estimator', 'disturbance', 'plant')
 COMPOSED = ('estimator', 'controller', 'disturbance')
 LEAD = 2  # samples the disturbance runs ahead of /clock, as the node does
+RESEND_S = 0.5  # lockstep: a sample unanswered this long is sent again [s]
 
 
 def templates():
@@ -149,8 +152,14 @@ class Roles:
             n.create_timer(1.0 / self.rate, tick)
             return
 
+        last = [-1]
+
         def on_clock(ns):
-            for k in range(ns // self.period_ns, ns // self.period_ns + LEAD + 1):
+            now = ns // self.period_ns
+            if now == last[0]:  # the plant asks again: a message was lost
+                send(ns)
+            last[0] = now
+            for k in range(now, now + LEAD + 1):
                 if k > sent[0]:
                     send(k * self.period_ns)
                     sent[0] = k
@@ -222,8 +231,15 @@ class Roles:
         publish(0)
         if self.timing == 'realtime':
             n.create_timer(1.0 / self.rate, tick)
+        progress = (0, time.monotonic())
         while not self.done:
             self.executor.spin_once(timeout_sec=0.05)
+            if self.timing == 'lockstep':  # a message lost: send the sample again, as the
+                if state['k'] != progress[0]:  # network's plant does after 0.5 s
+                    progress = (state['k'], time.monotonic())
+                elif time.monotonic() - progress[1] > RESEND_S:
+                    progress = (state['k'], time.monotonic())
+                    publish(state['k'])
         wall, cpu = time.monotonic() - start, time.process_time() - cpu0
         return {'rate': self.samples / wall, 'stale': state['stale'] / self.samples,
                 'plant_cpu_us': cpu / self.samples * 1e6}
@@ -273,15 +289,24 @@ def run(timing, rate=10000.0, samples=3000, compose=False, priority=0, domain=No
     peers = [r for r in ROLES if r != 'plant' and not (compose and r in COMPOSED)]
     peers += ['composed'] if compose else []
     procs = {r: subprocess.Popen(base + ['--role', r], env=env) for r in peers}
+    plant = None
     try:
         plant = subprocess.Popen(base + ['--role', 'plant'], env=env, stdout=subprocess.PIPE,
                                  text=True)
-        line = plant.stdout.readline()
+        lines = queue.Queue()
+        threading.Thread(target=lambda: [lines.put(x) for x in plant.stdout], daemon=True).start()
+        deadline = time.monotonic() + 60.0 + 2.0 * samples / rate + samples / 100.0
+        line = lines.get(timeout=60.0)
         cpu0 = {r: cpu_s(p.pid) for r, p in procs.items()} if line.startswith('start') else {}
-        result = json.loads(plant.stdout.readline() or 'null')
+        result = json.loads(lines.get(timeout=max(deadline - time.monotonic(), 1.0)))
         cpu1 = {r: cpu_s(p.pid) for r, p in procs.items()}
         plant.wait(30)
+    except queue.Empty:
+        raise RuntimeError('the floor\'s loop stalled') from None
     finally:
+        if plant is not None and plant.poll() is None:
+            plant.kill()
+            plant.wait()
         for p in procs.values():
             p.send_signal(signal.SIGINT)
         for p in procs.values():
