@@ -300,7 +300,7 @@ def _network_run(name, timing, duration, overrides, env, compose=False, priority
     """
     from ..core.bag.reader import read_bag
     from ..core.metrics import loop_timing
-    from .launcher import start_network, stop, STOP_ORDER
+    from .launcher import annotate_bag, start_network, stop, STOP_ORDER
     scenario = Scenario.load(name).override(overrides)
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
@@ -315,6 +315,9 @@ def _network_run(name, timing, duration, overrides, env, compose=False, priority
             for node in STOP_ORDER:
                 stop(procs[node])
             params.unlink(missing_ok=True)
+        if not (bag / 'metadata.yaml').exists():
+            return None, None, None
+        annotate_bag(bag, scenario, timing)  # the rig in the bag's custom data, as amb run does
         data = read_bag(bag)
         sensors, voltage = data.joint('sensors'), data.joint('voltage')
         if sensors is None or len(sensors) < 2:
