@@ -261,7 +261,6 @@ class PlantNode(AmbNode):
         self.pub_sensors.publish(sensors)
         if clock:
             self.publish_clock()
-            self.clock_sent = self.sample_stamp()
         self.pub_rotor.publish(rotor)
         self.pub_coils.publish(coils)
 
@@ -399,7 +398,8 @@ class PlantNode(AmbNode):
             self.publish_sample()
 
     def publish_clock(self):
-        self.pub_clock.publish(ClockWire.encode(self.sample_stamp()))
+        self.clock_sent = self.sample_stamp()
+        self.pub_clock.publish(ClockWire.encode(self.clock_sent))
 
     def lockstep_clock(self):
         """
@@ -416,7 +416,6 @@ class PlantNode(AmbNode):
         if self.wait_disturbance and (ns not in self.wrenches or ns not in self.injections):
             self.state = 'wait_disturbance'
             self.publish_clock()
-            self.clock_sent = ns
         else:
             self.lockstep_measure()
 

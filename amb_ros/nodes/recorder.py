@@ -78,6 +78,14 @@ class RecorderParams(Params):
     max_bag_duration: float = param(0.0, 's', 0.0, 1e9, 'split after this long (0 = never)')
 
 
+def header_ns(data):
+    """Stamp at bytes 4..12 of a serialized message with a header, or a Clock [ns] (or None)."""
+    if len(data) >= 12 and data[1] in _STAMP:
+        sec, nsec = _STAMP[data[1]].unpack_from(data, 4)
+        return sec * 10**9 + nsec
+    return None
+
+
 def message_class(msgtype):
     """Import the rclpy class of ``pkg/msg/Name``."""
     package, _, name = msgtype.split('/')
@@ -180,9 +188,11 @@ class RecorderNode(AmbNode):
             if msgtype:
                 self.subscribe(topic, msgtype)
         self.pending = {t for t, ty in wanted.items() if not ty}
-        if self.sim_time and self.clock_topic in self.types:
-            # the clock it records drives its sim time: rclpy's own /clock subscription (a
-            # second delivery and a message object per tick) is dropped
+        # the clock it records drives its sim time: rclpy's own /clock subscription (a second
+        # delivery and a message object per tick) is dropped
+        self.drives_clock = self.sim_time and self.clock_topic in self.types
+        self.clock_ns = 0  # the latest recorded clock [ns] (when drives_clock)
+        if self.drives_clock:
             self._time_source.detach_node()
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # not sim time: it may stand still
         if self.every or self.pending:
@@ -217,7 +227,7 @@ class RecorderNode(AmbNode):
         def write(data, topic=topic):
             if self.writer is None:
                 return
-            if topic == self.clock_topic and self.sim_time:
+            if topic == self.clock_topic and self.drives_clock:
                 self.follow_recorded_clock(data)
             stamp = self.bag_time(topic, data)
             conn = self.connections.get(topic) or self.connect(topic)
@@ -243,21 +253,20 @@ class RecorderNode(AmbNode):
 
     def follow_recorded_clock(self, data):
         """Set the node's sim time from a recorded ``/clock`` message (CDR bytes)."""
-        if len(data) >= 12 and data[1] in _STAMP:
-            sec, nsec = _STAMP[data[1]].unpack_from(data, 4)
-            self.get_clock().set_ros_time_override(Time(seconds=sec, nanoseconds=nsec))
+        ns = header_ns(data)
+        if ns is not None:
+            self.clock_ns = ns
+            self.get_clock().set_ros_time_override(Time(nanoseconds=ns))
 
     def bag_time(self, topic, data):
         """Bag time of a message [ns] (see the module docstring), non-decreasing per topic."""
         if not self.sim_time:
             stamp = time.time_ns()
         else:
-            stamp = self.get_clock().now().nanoseconds
-            if self.stamped[topic] and len(data) >= 12 and data[1] in _STAMP:
-                sec, nsec = _STAMP[data[1]].unpack_from(data, 4)
-                header = sec * 10**9 + nsec
-                if abs(header - stamp) <= STAMP_TRUST_NS:
-                    stamp = header
+            stamp = self.clock_ns if self.drives_clock else self.get_clock().now().nanoseconds
+            header = header_ns(data) if self.stamped[topic] else None
+            if header is not None and abs(header - stamp) <= STAMP_TRUST_NS:
+                stamp = header
         last = self.last.get(topic, 0)
         if last - RESTART_NS < stamp < last:  # a message out of order: keep the time order
             stamp = last

@@ -432,8 +432,8 @@ def bench_network(quick):
     print('\n## network realtime (beam_pid_1khz at each rate, 5 s from the first sample; floor: '
           'the same topology, no work)')
     for priority in (0, FIFO) if fifo else (0,):
+        tag = f'FIFO {priority}' if priority else 'normal'
         for hz in (500, 1000, 2000):
-            tag = f'FIFO {priority}' if priority else 'normal'
             achieved, stats, _ = _network_run('beam_pid_1khz', 'realtime', 2.0 if quick else 5.0,
                                               [f'/**.rate_hz:={hz:.1f}'], env,
                                               priority=priority)
