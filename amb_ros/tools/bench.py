@@ -418,7 +418,7 @@ def bench_network(quick):
               f'(the floor {floor / loop:.2f} of the chain){_bag_gaps(data, steps)}')
     chain = _echo_chain(4, steps, env)
     print(f'bare echo chain of 5 processes: {chain:.0f} steps/s')
-    for priority in (0, FIFO) if fifo else (0,):
+    for priority in () if quick else (0, FIFO) if fifo else (0,):  # quick: too short to tell
         short, long = (_lockstep_cpu('beam_pid', n / 10000.0, env, priority)
                        for n in (steps // 2, steps))  # the difference removes the startup
         extra = steps - steps // 2
