@@ -1,6 +1,13 @@
-"""Shared fixtures: scenario runs are cached per session (they are the slow part)."""
+"""
+Shared fixtures: scenario runs are cached per session (they are the slow part).
+
+The ``network`` marker is enforced: a test without it that starts a ROS node (in this process
+or as a child), ``amb run`` or a Dask cluster fails and says to mark it, so that
+``pytest -m "not network"`` really leaves every such test out.
+"""
 
 import functools
+import subprocess
 
 import pytest
 
@@ -27,3 +34,50 @@ def run_scenario():
     def run(name, duration=None, *overrides):
         return _run(name, duration, tuple(overrides))
     return run
+
+
+#: Executables and modules that start ROS nodes.
+NODE_PROGRAMS = ('plant', 'flux_estimator', 'controller', 'disturbance', 'recorder', 'player',
+                 'container', 'colcon', 'dask', 'dask-scheduler', 'dask-worker')
+NODE_MODULES = ('amb_ros.nodes.', 'amb_ros.tools.echo_chain', 'amb_ros.tools.transport_floor')
+#: ``amb`` subcommands that start ROS nodes.
+NETWORK_COMMANDS = ('run', 'param', 'bench')
+
+
+def _starts_nodes(argv):
+    """Tell whether a child command line starts ROS nodes (or a Dask cluster, or netns)."""
+    words = [str(a) for a in (argv if isinstance(argv, (list, tuple)) else str(argv).split())]
+    if not words:
+        return False
+    if '--ros-args' in words or words[:2] == ['ip', 'netns']:
+        return True
+    if words[0].rsplit('/', 1)[-1] in NODE_PROGRAMS:
+        return True
+    if any(w.startswith(NODE_MODULES) for w in words):
+        return True
+    amb = [k for k, w in enumerate(words) if w.endswith('/amb') or w == 'amb'
+           or w == 'amb_ros.tools.cli']
+    return any(k + 1 < len(words) and words[k + 1] in NETWORK_COMMANDS for k in amb)
+
+
+@pytest.fixture(autouse=True)
+def network_guard(request, monkeypatch):
+    """Fail a test not marked ``network`` that starts ROS nodes."""
+    if request.node.get_closest_marker('network') is not None:
+        return
+    import rclpy
+    original = subprocess.Popen
+
+    class GuardedPopen(original):
+        def __init__(self, args, *more, **options):
+            if _starts_nodes(args):
+                raise AssertionError(f'{request.node.nodeid} starts ROS nodes ({args!r}): '
+                                     'mark it @pytest.mark.network')
+            super().__init__(args, *more, **options)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError(f'{request.node.nodeid} joins a ROS graph (rclpy.init): mark it '
+                             '@pytest.mark.network')
+
+    monkeypatch.setattr(subprocess, 'Popen', GuardedPopen)
+    monkeypatch.setattr(rclpy, 'init', refuse)

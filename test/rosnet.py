@@ -7,10 +7,12 @@ import time
 from pathlib import Path
 
 from amb_ros.core.scenario import Scenario
+from amb_ros.tools.domains import reserve_block
 from amb_ros.tools.launcher import START_ORDER, STOP_ORDER, executable, params_file, stop
 
-
-BASE_DOMAIN = 100 + 5 * (os.getpid() % 25)  # this session's block of 5 ROS domains
+#: This session's block of 5 ROS domains: safe ones (no DDS port in the ephemeral range),
+#: reserved for the session's life, so concurrent sessions and ``amb run`` never share one.
+BASE_DOMAIN, _RESERVED = reserve_block(5, start=os.getpid())
 
 
 def isolate():
@@ -29,6 +31,7 @@ class Network:
         self.scenario = Scenario.load(name).override(list(overrides)).validate()
         self.bag = Path(tmp) / 'bag'
         self.params = params_file(self.scenario, timing, duration, self.bag, 'mcap')
+        self.recorder_ends = timing == 'lockstep' and duration > 0.0
         self.logs = Path(tmp)
         self.processes = {}
         try:
@@ -38,10 +41,11 @@ class Network:
             self.close()
             raise
 
-    def start(self, node):
+    def start(self, node, *args):
+        """Start ``node`` with the run's params file (then the ROS arguments ``args``)."""
         log = open(self.logs / f'{node}.log', 'a')
         self.processes[node] = subprocess.Popen(
-            executable(node) + ['--ros-args', '--params-file', str(self.params)],
+            executable(node) + ['--ros-args', '--params-file', str(self.params), *args],
             stdout=log, stderr=subprocess.STDOUT, env=self.env)
         return self.processes[node]
 
@@ -50,11 +54,20 @@ class Network:
         process.send_signal(signal.SIGKILL)
         process.wait(5)
 
-    def wait_plant(self, timeout):
+    def wait_run(self, timeout):
+        """
+        Wait until the run is over; return the exit code of the node that ended it (or None).
+
+        A lockstep run with a duration is ended by its recorder once it has every sample (the
+        plant holds its writers until then); otherwise the plant ends it after its samples.
+        """
+        ender = self.processes['recorder' if self.recorder_ends else 'plant']
         deadline = time.monotonic() + timeout
-        while self.processes['plant'].poll() is None and time.monotonic() < deadline:
+        while ender.poll() is None and time.monotonic() < deadline:
+            if self.processes['plant'].poll() not in (None, 0):
+                return self.processes['plant'].poll()  # the plant timed out or failed
             time.sleep(0.05)
-        return self.processes['plant'].poll()
+        return ender.poll()
 
     def close(self):
         codes = {n: stop(self.processes[n]) for n in STOP_ORDER if n in self.processes}

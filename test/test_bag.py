@@ -194,6 +194,7 @@ def test_undecodable_type_is_skipped_and_named(tmp_path):
     assert '/odd (my_pkg/msg/Odd)' in out.stderr and 'Traceback' not in out.stderr
 
 
+@pytest.mark.network
 def test_player_refuses_a_topic_that_is_not_in_the_bag(run_scenario, tmp_path):
     from amb_ros.tools.launcher import executable
     bag = write_recording(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'bag')

@@ -196,6 +196,7 @@ def rig_bag(peer, tmp_path_factory):
     return bag, hashes
 
 
+@pytest.mark.network
 def test_sim_time_recording_is_on_the_rig_clock(rig_bag):
     bag, _ = rig_bag
     messages = bag_times(bag)
@@ -215,6 +216,7 @@ def test_sim_time_recording_is_on_the_rig_clock(rig_bag):
     assert info['duration']['nanoseconds'] <= last + DT  # the bag lasts the rig time
 
 
+@pytest.mark.network
 def test_namespaced_recorder_records_the_rig_topics(rig_bag):
     bag, _ = rig_bag
     topics = {t['topic_metadata']['name'] for t in metadata(bag)['topics_with_message_count']}
@@ -227,6 +229,7 @@ def test_namespaced_recorder_records_the_rig_topics(rig_bag):
     assert data.laws[-1] == 'pid'
 
 
+@pytest.mark.network
 def test_recorded_qos_and_type_hash_and_distro(rig_bag, peer):
     bag, hashes = rig_bag
     info = metadata(bag)
@@ -245,6 +248,7 @@ def test_recorded_qos_and_type_hash_and_distro(rig_bag, peer):
             assert yaml.safe_load(channels[topic]['offered_qos_profiles'])
 
 
+@pytest.mark.network
 def test_split_recording_is_one_bag_of_several_files(rig_bag):
     bag, _ = rig_bag
     info = metadata(bag)
@@ -268,6 +272,7 @@ def test_split_recording_is_one_bag_of_several_files(rig_bag):
         f['message_count'] for f in info['files']]
 
 
+@pytest.mark.network
 def test_player_publishes_with_the_recorded_qos_and_the_rig_clock(rig_bag, peer):
     """A late TRANSIENT_LOCAL subscriber gets the law; ``/clock`` replays the rig time."""
     bag, _ = rig_bag
@@ -315,11 +320,12 @@ def test_sim_bag_is_a_jazzy_bag_with_type_hashes(tmp_path, peer):
         assert db.execute('SELECT ros_distro FROM schema').fetchone() == ('jazzy',)
 
 
+@pytest.mark.network
 def test_lockstep_and_sim_bags_share_one_timeline(tmp_path):
     """A lockstep ``amb run`` bag: bag time = sample stamp from 0, as ``amb sim`` writes it."""
     net = Network(tmp_path, 'beam_pid', (), 'lockstep', duration=0.02, domain=1)
     try:
-        assert net.wait_plant(120) == 0, net.log('plant')
+        assert net.wait_run(120) == 0, net.log('plant')
     finally:
         net.close()
     data = read_bag(net.bag)

@@ -25,6 +25,7 @@ from amb_ros.core.plant_runner import PlantRunner
 from amb_ros.core.plants import PlantParams, make_plant
 from amb_ros.core.scenario import Scenario
 from amb_ros.core.simulation import simulate
+from amb_ros.tools.launcher import stop
 from rosnet import Network, isolate, wait_for
 
 isolate()
@@ -154,6 +155,7 @@ def rss_kb(pid):
 BEAM_SENSORS = dict(position=[5e-4, 5e-4], velocity=[0.0, 0.0], effort=[1.0, 1.0])
 
 
+@pytest.mark.network
 def test_one_future_sensor_sample_does_not_stop_the_loop(tmp_path):
     """
     Case 1: a ``sensors`` message stamped 10^6 s ahead, onto a running lockstep loop.
@@ -176,8 +178,8 @@ def test_one_future_sensor_sample_does_not_stop_the_loop(tmp_path):
         deadline = time.monotonic() + 120
         while code is None and time.monotonic() < deadline:
             peer.spin(0.1)
-            code = net.processes['plant'].poll()
-        assert code == 0, (code, net.log('plant')[-2000:])
+            code = net.processes['recorder'].poll()  # it ends the run with every sample
+        assert code == 0, (code, net.log('plant')[-2000:], net.log('recorder')[-1000:])
         # counted and logged (the sim-time diagnostics stop with the run's clock)
         for node in ('controller', 'flux_estimator'):
             assert 'sensors stamped 1000000000000000 ns refused (ahead' in net.log(node), node
@@ -186,14 +188,16 @@ def test_one_future_sensor_sample_does_not_stop_the_loop(tmp_path):
         net.close()
 
 
+@pytest.mark.network
 def test_a_restarted_lockstep_plant_is_followed(tmp_path):
     """Case 1: a second lockstep plant (stamps from 0 again) runs to its end as the first."""
     steps = 300
     net = Network(tmp_path, 'beam_pid', LOCKSTEP, duration=steps / RATE, domain=2)
     peer = Peer(net.domain)
     try:
-        assert net.wait_plant(START) == 0, net.log('plant')[-2000:]
-        net.start('plant')
+        assert net.wait_run(START) == 0, net.log('plant')[-2000:]
+        assert stop(net.processes['plant']) == 0  # it held its writers for the recorder
+        net.start('plant', '-p', 'hold_at_end:=false')  # this one ends when its samples are
         code = None
         deadline = time.monotonic() + 120
         while code is None and time.monotonic() < deadline:
@@ -207,6 +211,7 @@ def test_a_restarted_lockstep_plant_is_followed(tmp_path):
         net.close()
 
 
+@pytest.mark.network
 def test_a_flood_of_future_flux_leaves_the_controller_flat(tmp_path):
     """
     Case 2: 40,000 ``flux`` messages stamped ahead; before, each was kept (+32 MB).
@@ -239,6 +244,7 @@ def test_a_flood_of_future_flux_leaves_the_controller_flat(tmp_path):
         net.close()
 
 
+@pytest.mark.network
 def test_huge_wrench_injection_and_voltage_are_refused(tmp_path):
     """
     Case 3: 1e308 on ``disturbance``, ``sensor_injection`` and ``voltage`` of a realtime loop.
@@ -283,6 +289,7 @@ def test_huge_wrench_injection_and_voltage_are_refused(tmp_path):
         net.close()
 
 
+@pytest.mark.network
 def test_a_recorder_started_first_records_every_sample_from_the_first(tmp_path):
     """
     Case 8: realtime, every node started by hand, the recorder first.
@@ -295,7 +302,7 @@ def test_a_recorder_started_first_records_every_sample_from_the_first(tmp_path):
     net = Network(tmp_path, 'beam_pid', REALTIME + [f'plant.run_steps:={steps}'],
                   'realtime', domain=0)
     try:
-        assert net.wait_plant(START) == 0, net.log('plant')[-2000:]
+        assert net.wait_run(START) == 0, net.log('plant')[-2000:]
         time.sleep(1.0)
     finally:
         net.close()

@@ -132,6 +132,7 @@ def node(*params):
                             text=True)
 
 
+@pytest.mark.network
 @pytest.mark.parametrize('param', ['run_steps:=-1', 'lockstep_timeout_s:=-5.0',
                                    'voltage_bound:=.nan', 'watchdog_ms:=0.0', 'no_such:=1',
                                    'use_sim_time:=true'])
@@ -144,6 +145,7 @@ def test_a_plant_started_with_a_bad_parameter_says_why_in_one_line(param):
     assert lines[0].startswith(f'plant: error: parameter {param.split(":=")[0]}: '), err
 
 
+@pytest.mark.network
 @pytest.mark.xfail(strict=False, reason='passes alone; failed once in the full suite on a '
                    'clean clone (a bounded wait of the running plant), cause not found yet')
 def test_a_running_plant_refuses_bad_and_loosening_sets_over_the_parameter_service():
@@ -193,6 +195,7 @@ CORRUPT = ['/**:\n  ros__parameters:\n    model: beam\n    rate_hz: [1.0\nplant:
            'plant: 3\n', 'plant:\n  ros__parameters: [1, 2]\n', '\x00\x01 binary: {']
 
 
+@pytest.mark.network
 @pytest.mark.parametrize('text', CORRUPT, ids=range(len(CORRUPT)))
 def test_a_corrupt_scenario_is_one_line_and_exit_2_in_sim_run_and_a_node(tmp_path, text):
     path = tmp_path / 'corrupt.yaml'
@@ -211,6 +214,7 @@ def test_a_corrupt_scenario_is_one_line_and_exit_2_in_sim_run_and_a_node(tmp_pat
         assert 'Traceback' not in out.stdout + out.stderr
 
 
+@pytest.mark.network
 def test_the_player_skips_a_type_that_is_not_installed_and_plays_the_rest(tmp_path):
     from rosbags.rosbag2 import Reader, Writer
     from rosbags.typesys import Stores, get_typestore, get_types_from_msg
@@ -249,6 +253,7 @@ def test_the_player_skips_a_type_that_is_not_installed_and_plays_the_rest(tmp_pa
     assert counts.get('/chatter') == 20, counts
 
 
+@pytest.mark.network
 @pytest.mark.parametrize('param', ['max_bag_duration:=.nan', 'max_bag_size:=-1', "path:=''",
                                    'storage:=zip'])
 def test_a_recorder_started_with_a_bad_parameter_says_why_in_one_line(tmp_path, param):

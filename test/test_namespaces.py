@@ -145,11 +145,11 @@ def test_a_given_domain_is_refused_only_for_nodes_of_the_same_namespace():
             return sorted(n for names in graph.values() for n in names)
         return graph.get(namespace, [])
 
-    assert free_domain(150, probe, namespace='rig2') == 150
+    assert free_domain(50, probe, namespace='rig2') == 50
     with pytest.raises(ParameterError, match='already has nodes in /rig1'):
-        free_domain(150, probe, namespace='/rig1')
-    with pytest.raises(ParameterError, match='150 is in use'):
-        free_domain(150, probe)
+        free_domain(50, probe, namespace='/rig1')
+    with pytest.raises(ParameterError, match='50 is in use'):
+        free_domain(50, probe)
 
 
 # -- two rigs on one domain, with real nodes --------------------------------------------------
@@ -197,6 +197,7 @@ class ClockProbe:
         rclpy.try_shutdown(context=self.context)
 
 
+@pytest.mark.network
 def test_two_rigs_side_by_side_each_with_its_scenario_clock_and_bag(tmp_path):
     isolate()
     domain = BASE_DOMAIN + 3

@@ -24,6 +24,8 @@ from amb_ros.core.simulation import simulate
 from amb_ros.nodes.disturbance import LEAD
 from rosnet import Network, isolate, wait_for
 
+pytestmark = pytest.mark.network  # every test here starts ROS nodes
+
 isolate()
 
 LOCKSTEP_BEAM = ['/**.rate_hz:=2000.0', 'plant.start_at_equilibrium:=true',
@@ -105,7 +107,7 @@ def test_lockstep_network_equals_amb_sim_sample_for_sample(tmp_path):
     overrides = ['disturbance.start_time:=0.01', 'flux_estimator.method:=blended']
     net = Network(tmp_path, 'beam_pid', overrides, 'lockstep', duration=0.03, domain=2)
     try:
-        assert net.wait_plant(60.0) == 0, net.log('plant')
+        assert net.wait_run(60.0) == 0, net.log('plant')
     finally:
         net.close()
     data = read_bag(net.bag)
@@ -190,3 +192,18 @@ def test_malformed_messages_are_rejected_and_counted(lockstep):
 
     assert wait_for(counted, 30, spin=probe.spin)
     assert wait_for(lambda: len(probe.voltages) > count + 50, 30, spin=probe.spin)
+
+
+def test_amb_run_exits_1_naming_each_loop_topic_its_bag_lacks(tmp_path):
+    """A recorder told to leave ``reference`` out: the run ends, ``amb run`` names the gap."""
+    topics = '[sensors, flux, voltage, truth/rotor, truth/coils, controller/state, ' \
+             'disturbance, sensor_injection, /clock]'
+    out = subprocess.run([sys.executable, '-m', 'amb_ros.tools.cli', 'run', 'beam_pid',
+                          '--duration', '0.01', '--no-plot', '--bag', str(tmp_path / 'bag'),
+                          '-p', f'recorder.topics:={topics}'],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 1, out.stderr[-2000:]
+    last = out.stderr.strip().splitlines()[-1]
+    assert last.startswith('amb run: error: the bag') and 'reference 0 of 100' in last, last
+    assert 'voltage' not in last and 'sensors' not in last  # the recorded topics are whole
+    assert (tmp_path / 'bag' / 'metadata.yaml').is_file()

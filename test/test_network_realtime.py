@@ -11,11 +11,14 @@ import subprocess
 import time
 
 import numpy as np
+import pytest
 
 from amb_ros.core.bag.reader import read_bag
 from amb_ros.tools.launcher import executable
 from rosnet import Network, isolate, wait_for
 from test_network import REALTIME_BEAM, Probe
+
+pytestmark = pytest.mark.network  # every test here starts ROS nodes
 
 isolate()
 

@@ -111,6 +111,7 @@ def test_an_install_puts_amb_and_the_nodes_where_ros2_run_looks(tmp_path):
     assert where.stdout.startswith(str(site)), where  # the installed copy ran, not the tree
 
 
+@pytest.mark.network
 @pytest.mark.skipif(shutil.which('colcon') is None, reason="Debian's colcon is not installed")
 def test_colcon_builds_an_install_space_ros2_run_can_use(tmp_path):
     src = tmp_path / 'src'

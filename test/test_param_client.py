@@ -60,6 +60,7 @@ def amb_param(env, *args, timeout=10):
     return result.returncode, result.stdout, result.stderr
 
 
+@pytest.mark.network
 def test_get_set_describe_load_and_unknown_names(controller):
     env, tmp = controller
     rc, out, err = amb_param(env, 'get', '/controller', 'pid.omega', timeout=60)  # node start

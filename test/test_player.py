@@ -12,6 +12,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -53,6 +54,7 @@ def play_into_recorder(bag, out, env, extra=()):
         stop(recorder)
 
 
+@pytest.mark.network
 def test_round_trip_keeps_every_message_and_its_bytes(run_scenario, tmp_path):
     run = run_scenario('baloh_beam_product_sine', 0.3, '/**.rate_hz:=1000.0')
     original = write_recording(run, tmp_path / 'original')
@@ -72,6 +74,7 @@ def test_round_trip_keeps_every_message_and_its_bytes(run_scenario, tmp_path):
     print(f'player timing error: p50 {p50:.0f} us, p99 {p99:.0f} us')
 
 
+@pytest.mark.network
 def test_a_bag_written_by_another_tool_plays_and_analyzes(tmp_path):
     store = get_typestore(Stores.ROS2_JAZZY)
     ty = store.types
@@ -98,6 +101,7 @@ def test_a_bag_written_by_another_tool_plays_and_analyzes(tmp_path):
     assert read_bag(copy).counts['/sensors'] == 200
 
 
+@pytest.mark.network
 def test_recorder_splits_by_size_into_one_bag_of_several_files(run_scenario, tmp_path):
     run = run_scenario('baloh_beam_product_sine', 0.3, '/**.rate_hz:=1000.0')
     original = write_recording(run, tmp_path / 'original')
@@ -123,6 +127,7 @@ def test_recorder_splits_by_size_into_one_bag_of_several_files(run_scenario, tmp
     assert raw_messages(recorder_out, '/sensors') == raw_messages(original, '/sensors')
 
 
+@pytest.mark.network
 def test_a_killed_mcap_recording_is_recovered_up_to_the_last_chunk(run_scenario, tmp_path):
     run = run_scenario('baloh_beam_product_sine', 1.5, '/**.rate_hz:=1000.0')
     original = write_recording(run, tmp_path / 'original')

@@ -19,6 +19,8 @@ from amb_ros.core.bag.reader import read_bag
 from amb_ros.core.wire import stamp_of
 from rosnet import Network, isolate, wait_for
 
+pytestmark = pytest.mark.network  # every test here starts ROS nodes
+
 RATE = 1000.0
 STEPS = 1200
 PERIOD_NS = int(1e9 / RATE)
@@ -72,7 +74,7 @@ def test_each_loop_node_killed_and_restarted_leaves_every_sample_in_the_bag(tmp_
             net.kill(node)
             time.sleep(0.5)
             net.start(node)
-        assert net.wait_plant(START) == 0, net.log('plant')[-2000:]
+        assert net.wait_run(START) == 0, net.log('plant')[-2000:]
     finally:
         watch.close()
         net.close()

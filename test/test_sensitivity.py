@@ -271,6 +271,7 @@ def test_bad_input_is_one_line_and_exit_2(words, message, tmp_path, capsys):
 
 
 # -- through the network -----------------------------------------------------------------------
+@pytest.mark.network
 def test_network_measurement_equals_the_in_process_one(tmp_path, capsys):
     from rosnet import isolate
     isolate()

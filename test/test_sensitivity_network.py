@@ -15,6 +15,7 @@ import pytest
 from amb_ros.tools.cli import build_parser
 
 
+@pytest.mark.network
 def test_shaft_network_measurement_equals_the_in_process_one(tmp_path, capsys):
     from rosnet import isolate
     isolate()

@@ -41,6 +41,7 @@ def graph_names(domain, expected, timeout):
         rclpy.try_shutdown(context=context)
 
 
+@pytest.mark.network
 def test_every_node_exits_0_without_a_traceback_on_sigint_and_sigterm(tmp_path):
     rng = random.Random(8)
     problems = []
@@ -72,6 +73,7 @@ def test_every_node_exits_0_without_a_traceback_on_sigint_and_sigterm(tmp_path):
     assert not problems, '\n'.join(problems)
 
 
+@pytest.mark.network
 @pytest.mark.parametrize('name', ['controller', 'recorder'])
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_a_node_signalled_while_it_starts_exits_0_at_once(tmp_path, name, sig):
@@ -97,25 +99,68 @@ def test_a_node_signalled_while_it_starts_exits_0_at_once(tmp_path, name, sig):
 
 
 # -- amb run: domain check, Ctrl-C, kill -9 -------------------------------------------------
-def test_free_domain_refuses_a_used_domain_and_retries_random_ones():
+def test_free_domain_refuses_a_used_domain_and_retries_random_ones(tmp_path):
     from amb_ros.core.params import ParameterError
+    from amb_ros.tools.domains import Reservation
     from amb_ros.tools.launcher import DOMAINS, free_domain
-    busy = {150: ['plant'], 151: ['recorder']}
-    with pytest.raises(ParameterError, match='150 is in use.*plant'):
-        free_domain(150, lambda d: busy.get(d, []))
-    assert free_domain(152, lambda d: busy.get(d, [])) == 152
+    busy = {50: ['plant'], 51: ['recorder']}
+    with pytest.raises(ParameterError, match='50 is in use.*plant'):
+        free_domain(50, lambda d: busy.get(d, []))
+    assert free_domain(52, lambda d: busy.get(d, [])) == 52
     seen = []
 
     def probe(domain):  # the first two random picks are taken
         seen.append(domain)
         return ['someone'] if len(seen) <= 2 else []
 
-    chosen = free_domain(None, probe, random.Random(3))
+    held = Reservation(tmp_path)
+    chosen = free_domain(None, probe, random.Random(3), reservation=held)
     assert chosen == seen[-1] and len(seen) == 3 and DOMAINS[0] <= chosen <= DOMAINS[1]
+    assert list(held.handles) == [chosen]  # the busy picks were let go, the chosen one held
     with pytest.raises(ParameterError, match='no free ROS domain'):
-        free_domain(None, lambda d: ['x'], random.Random(3))
+        free_domain(None, lambda d: ['x'], random.Random(3), reservation=Reservation(tmp_path))
+    # a domain another run or test session holds is never probed
+    first = random.Random(4).randint(*DOMAINS)
+    other = Reservation(tmp_path)
+    assert other.take([first])
+    probed = []
+    again = free_domain(None, lambda d: probed.append(d) or [], random.Random(4),
+                        reservation=Reservation(tmp_path))
+    assert again != first and first not in probed
+    other.release()
 
 
+def test_a_domain_whose_ports_reach_the_ephemeral_range_is_refused_with_the_reason():
+    from amb_ros.core.params import ParameterError
+    from amb_ros.tools.domains import domain_ports, max_safe_domain, unsafe_reason
+    from amb_ros.tools.launcher import free_domain
+    for low in (32768, 20000, 49152):
+        top = max_safe_domain((low, 60999))
+        assert domain_ports(top)[1] < low <= domain_ports(top + 1)[1]
+        assert unsafe_reason(top, (low, 60999)) is None
+        assert 'ephemeral port range' in unsafe_reason(top + 1, (low, 60999))
+    assert max_safe_domain((32768, 60999)) == 101  # the ROS 2 documentation's 0..101
+    with pytest.raises(ParameterError, match=r'ephemeral port range .*use 0\.\.'):
+        free_domain(150, lambda d: [])
+
+
+def test_a_reserved_domain_is_held_until_the_holding_process_ends(tmp_path):
+    from amb_ros.tools.domains import Reservation
+    holder = subprocess.Popen([sys.executable, '-c', (
+        'import sys, time; from amb_ros.tools.domains import Reservation; '
+        f'r = Reservation({str(tmp_path)!r}); assert r.take([7, 8]); print("held", flush=True); '
+        'time.sleep(60)')], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == 'held'
+        assert not Reservation(tmp_path).take([8, 9])
+        assert Reservation(tmp_path).take([9])  # all or none: 9 was let go again
+    finally:
+        holder.kill()
+        holder.wait(10)
+    assert Reservation(tmp_path).take([7, 8])  # a kill -9 frees them
+
+
+@pytest.mark.network
 def test_a_domain_with_a_node_on_it_is_seen_as_used():
     from amb_ros.tools.launcher import domain_nodes
     domain = BASE_DOMAIN + 2
@@ -177,6 +222,7 @@ def wait_nodes(process, domain, timeout=150.0):
     return pids
 
 
+@pytest.mark.network
 @pytest.mark.xfail(strict=False, reason='passes alone (14 s); in the full suite on a clean clone '
                    'amb run did not end within 60 s of the Ctrl-C, cause not found yet')
 def test_ctrl_c_of_amb_run_stops_the_nodes_in_order_and_still_reports(tmp_path):
@@ -203,6 +249,7 @@ def test_ctrl_c_of_amb_run_stops_the_nodes_in_order_and_still_reports(tmp_path):
     assert not any(alive(pid) for pid in pids)
 
 
+@pytest.mark.network
 def test_kill_9_of_amb_run_takes_its_nodes_and_params_file_with_it(tmp_path):
     domain = BASE_DOMAIN + 4
     process = amb_run(tmp_path, domain)

@@ -76,6 +76,7 @@ def refused():
     return out
 
 
+@pytest.mark.network
 @pytest.mark.parametrize('case', range(len(BAD)),
                          ids=[f'{n}-{" ".join(a[-2:])}' for n, a, _, _ in BAD])
 def test_a_bad_start_value_is_one_line_naming_the_parameter_and_exit_2(refused, case):
@@ -112,6 +113,7 @@ def test_the_message_names_the_parameter_of_rclpy_and_core_refusals():
         'parameter bag: is required'
 
 
+@pytest.mark.network
 def test_an_integer_for_a_double_logs_and_diagnostics_on_a_running_controller(tmp_path):
     """
     A controller on sim time with no clock: ints for doubles from the file, -p and a set.
@@ -199,6 +201,7 @@ def test_an_integer_for_a_double_logs_and_diagnostics_on_a_running_controller(tm
     assert 'Traceback' not in text
 
 
+@pytest.mark.network
 def test_the_installed_node_executable_names_itself_in_the_error_line():
     """``ros2 run amb_ros plant`` runs ``lib/amb_ros/plant``: the line says ``plant:``."""
     here = Path(sys.executable).parent / 'plant'

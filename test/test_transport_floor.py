@@ -5,6 +5,8 @@ The bench's transport floor carries what the network carries: every loop topic, 
 only while the floor moves the network's messages (its topics, per sample) with no work.
 """
 
+import pytest
+
 from rosnet import isolate
 from amb_ros.core.bag import topics as T
 from amb_ros.tools import transport_floor
@@ -13,6 +15,7 @@ isolate()
 SAMPLES = 300
 
 
+@pytest.mark.network
 def test_the_lockstep_floor_records_every_loop_topic_once_per_sample():
     result = transport_floor.run('lockstep', samples=SAMPLES)
     loop = {T.bag_topic(t) for t, ty in T.LOOP_TOPICS.items()

@@ -22,6 +22,8 @@ from amb_ros.tools.launcher import executable, params_file, stop
 
 from rosnet import BASE_DOMAIN
 
+pytestmark = pytest.mark.network  # every test here starts ROS nodes
+
 # Addresses from the benchmarking range 198.18.0.0/15 (RFC 2544): never a real network.
 HOSTS = {'a': ('198.18.0.1', ('recorder', 'plant')),
          'b': ('198.18.0.2', ('controller', 'flux_estimator', 'disturbance'))}
@@ -84,11 +86,12 @@ def test_lockstep_split_over_two_hosts_equals_amb_sim(tmp_path, two_hosts):
                     ['ip', 'netns', 'exec', two_hosts[host]] + executable(node)
                     + ['--ros-args', '--params-file', str(params)],
                     stdout=log, stderr=subprocess.STDOUT, env=env)
-        try:
-            code = processes['plant'].wait(120)
+        try:  # the recorder ends the run once it has every sample
+            code = processes['recorder'].wait(120)
         except subprocess.TimeoutExpired:
             code = None
-        assert code == 0, (tmp_path / 'plant.log').read_text()[-2000:]
+        assert code == 0, [(tmp_path / f'{n}.log').read_text()[-1500:]
+                           for n in ('plant', 'recorder')]
     finally:
         for node in ('plant', 'disturbance', 'controller', 'flux_estimator', 'recorder'):
             if node in processes:

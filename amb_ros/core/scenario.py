@@ -137,6 +137,9 @@ class PlantNodeParams(RosParams):
                                        'disturbance of each sample', read_only=True)
     wait_for_flux: bool = param(False, '', description='lockstep: wait for the flux estimate '
                                 'of each sample as well as its voltage', read_only=True)
+    hold_at_end: bool = param(False, '', description='lockstep: after run_steps keep the '
+                              'writers until stopped (a recorder behind gets the tail)',
+                              read_only=True)
     expected_subscribers: int = param(2, '', 0, 64, 'lockstep: sensors subscribers to wait '
                                       'for before the first sample', read_only=True)
     lockstep_timeout_s: float = param(5.0, 's', 1e-3, 3600.0, 'lockstep: longest wait for an '

@@ -27,7 +27,7 @@ from ..core.plants import PLANTS
 from ..core.wire import ClockWire, JointWire, WrenchWire
 from .sync import ACCEPTED, REPEAT, RESTART, StampStore, window_gate
 
-LEAD = 2  # lockstep: samples published ahead of the plant's /clock (< sync.AHEAD_SAMPLES)
+LEAD = T.DISTURBANCE_LEAD  # lockstep: samples published ahead of /clock (< AHEAD_SAMPLES)
 
 
 class DisturbanceNode(AmbNode):

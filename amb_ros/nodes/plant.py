@@ -6,7 +6,9 @@ that does not answer the sample just published is a stale step. lockstep: the pl
 ``/clock`` for sample k, waits for the disturbance of k (when ``wait_for_disturbance``),
 publishes the sensors of k, waits for the voltage stamped k (with ``wait_for_flux`` also for
 the flux estimate of k, so that no node of the loop can fall behind it) and then integrates to
-k+1.
+k+1. After ``run_steps`` samples it stops; with ``hold_at_end`` (as ``amb run`` starts it) it
+keeps its writers and their history until it is stopped, so a recorder behind the loop still
+gets the tail (the recorder then ends the run, ``recorder lockstep_samples``).
 Watchdog: with no valid voltage for ``watchdog_ms`` the coils are de-energized (0 V, they
 free-wheel through R and the rotor lands on the backup bearing) until voltages return; in
 lockstep the plant waits ``lockstep_timeout_s``, reports on ``/diagnostics`` and stops.
@@ -68,6 +70,10 @@ class PlantNode(AmbNode):
         self.wait_flux = self.declare_parameter('wait_for_flux', False, ParameterDescriptor(
             description='lockstep: wait for the flux estimate of each sample as well as its '
             'voltage (so a restarted estimator loses no sample)', read_only=True)).value
+        self.hold = self.declare_parameter('hold_at_end', False, ParameterDescriptor(
+            description='lockstep: after run_steps keep the node (its writers and their '
+            'history) until it is stopped, so a recorder behind the loop still gets the tail',
+            read_only=True)).value
         self.expected = self.declare_parameter('expected_subscribers', 2, ParameterDescriptor(
             description='lockstep: sensors subscribers to wait for before the first sample',
             read_only=True)).value
@@ -102,6 +108,7 @@ class PlantNode(AmbNode):
         self.wrenches, self.injections = StampStore(), StampStore()  # lockstep: by stamp
         self.injection = np.zeros(self.plant.ndof)
         self.cached = None
+        self.run_over = False   # run_steps samples done (lockstep with hold_at_end: still up)
         self.clock_sent = None  # lockstep: the stamp /clock was last published for [ns]
         self.start_ns = 0
         self.state = 'starting'
@@ -276,7 +283,8 @@ class PlantNode(AmbNode):
                                     throttle_duration_sec=1.0)
         self.rate.tick()
         if self.run_steps and self.runner.k >= self.run_steps:
-            self.finished = True
+            self.run_over = True
+            self.finished = not (self.hold and self.timing == 'lockstep')
 
     # -- start ----------------------------------------------------------------------------
     def missing_peers(self):
@@ -371,7 +379,7 @@ class PlantNode(AmbNode):
             if self.ready_to_start():
                 self.lockstep_begin()
             return
-        if self.finished:
+        if self.run_over:
             return
         stalled = time.monotonic() - self.progress
         if stalled > self.resend_after:  # a message lost while peers matched: say it again
@@ -434,11 +442,13 @@ class PlantNode(AmbNode):
 
     def lockstep_advance(self):
         self.advance(self.voltage)
-        if self.finished:
+        if self.run_over:
             self.state = 'done'
             wall = time.monotonic() - self.began
+            held = '; holding the writers until stopped (hold_at_end)' if self.hold else ''
             self.get_logger().info(f'lockstep: {self.runner.k} samples in {wall:.3f} s of wall '
-                                   f'time ({self.runner.k / max(wall, 1e-9):.0f} samples/s)')
+                                   f'time ({self.runner.k / max(wall, 1e-9):.0f} samples/s)'
+                                   f'{held}')
             return
         self.lockstep_clock()
 

@@ -35,6 +35,16 @@ bag connection is made at its first message and records as
 (``get_publishers_info_by_topic``; the QoS the recorder subscribed with if it sees none); a
 topic that got no message is added at close with the subscription's QoS.
 
+End of a lockstep run. With ``lockstep_samples`` N (``amb run`` sets it to the run's samples,
+with ``rate_hz``), the recorder follows which samples of each per-sample loop topic it has
+(``core.bag.completeness``). Once the run's last sample is in and every topic it has a writer
+for holds all N (the disturbance node's two N + 2), it logs so, closes the bag and exits 0: that
+ends the run (the lockstep plant holds its writers until then, ``hold_at_end``). If the run is
+over (its last sensor sample in, or the plant gone) and no new sample arrives for
+``DRAIN_STALL_S``, it names each incomplete topic with its count in one error line, closes the
+bag and exits 1: a sample that DDS could not deliver (a killed writer's) is reported, not lost
+silently. ``/diagnostics`` shows the counts meanwhile.
+
 Split. ``max_bag_size`` (message bytes per file) and ``max_bag_duration`` (bag time per file)
 split the recording, as rosbag2 does, into one bag folder with several storage files
 ``<path>/<name>_0.mcap``, ``<name>_1.mcap``, ... and one metadata.yaml listing them all.
@@ -56,8 +66,9 @@ from .base import AmbNode
 from .lifecycle import run_node
 from .messages import LATCHED_QOS, LOOP_QOS
 from ..core.bag import topics as T
+from ..core.bag.completeness import SampleTracker, describe_missing
 from ..core.bag.writer import open_writer, typestore
-from ..core.params import Params, param
+from ..core.params import ParameterError, Params, param
 
 EXTRA = {'/parameter_events': T.PARAMETER_EVENT, '/clock': T.CLOCK}
 HEADER = 'std_msgs/msg/Header'
@@ -66,6 +77,8 @@ STAMP_TRUST_NS = 86_400 * 10**9
 #: A bag time this far behind the topic's last is a restarted clock, not disorder [ns] (0.1 s).
 RESTART_NS = 10**8
 _STAMP = {0: struct.Struct('>iI'), 1: struct.Struct('<iI')}  # by the CDR endianness byte
+#: Lockstep: a run that is over, with no new sample for this long, is recorded as it is [s].
+DRAIN_STALL_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -76,6 +89,14 @@ class RecorderParams(Params):
     storage: str = param('mcap', '', description='storage plugin', choices=('mcap', 'sqlite3'))
     max_bag_size: int = param(0, 'B', 0, 2**62, 'split after this many bytes (0 = never)')
     max_bag_duration: float = param(0.0, 's', 0.0, 1e9, 'split after this long (0 = never)')
+    lockstep_samples: int = param(0, '', 0, 2**62, 'lockstep: samples of the run; the '
+                                  'recorder ends it once it has every one (0 = off)')
+    rate_hz: float = param(0.0, 'Hz', 0.0, 1e6, 'sample rate of the loop (for lockstep_samples)')
+
+    def check(self):
+        """Check that ``lockstep_samples`` comes with the rate that places the samples."""
+        if self.lockstep_samples and not self.rate_hz:
+            raise ParameterError('lockstep_samples: needs rate_hz, the loop\'s sample rate')
 
 
 def header_ns(data):
@@ -160,8 +181,15 @@ class RecorderNode(AmbNode):
         self.max_seconds = self.declare_parameter('max_bag_duration', 0.0, ParameterDescriptor(
             description='split: start the next file after this much bag time [s] (0 = never)',
             read_only=True)).value
+        samples = self.declare_parameter('lockstep_samples', 0, ParameterDescriptor(
+            description='lockstep: samples of the run; the recorder ends it once it has every '
+                        'one of every loop topic (0 = off)', read_only=True)).value
+        rate = self.declare_parameter('rate_hz', 0.0, ParameterDescriptor(
+            description='sample rate of the loop [Hz] (places the samples of lockstep_samples)',
+            read_only=True)).value
         RecorderParams(path=self.path, storage=storage, max_bag_size=self.max_bytes,
-                       max_bag_duration=self.max_seconds)  # ParameterError: one line, exit 2
+                       max_bag_duration=self.max_seconds, lockstep_samples=samples,
+                       rate_hz=rate)  # ParameterError: one line, exit 2
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
         self.storage = storage
         self.store = typestore()
@@ -171,6 +199,7 @@ class RecorderNode(AmbNode):
         self.types, self.qos, self.stamped, self.last = {}, {}, {}, {}
         self.connections = {}
         self.messages = {}       # per topic: messages written
+        self.subscriptions_by_topic = {}
         self.law_topic = self.resolve_topic_name(T.ACTIVE_LAW)
         self.clock_topic = self.resolve_topic_name('/clock')
         self.every = topics == ['*']
@@ -198,8 +227,18 @@ class RecorderNode(AmbNode):
         if self.every or self.pending:
             self.create_timer(0.5, self.discover, clock=wall)
         self.create_timer(1.0, self.flush, clock=wall)
+        self.tracker = None  # lockstep_samples: which samples of each loop topic are in
+        if samples:
+            per_sample = {self.resolve_topic_name(t): t for t in T.PER_SAMPLE_TOPICS}
+            self.tracker = SampleTracker(samples, round(1e9 / rate), {
+                name: loop for name, loop in per_sample.items() if name in self.types})
+            self.sensors_topic = self.resolve_topic_name(T.SENSORS)
+            self.progress = time.monotonic()
+            self.plant_seen = False
+            self.create_timer(0.05, self.check_run, clock=wall)
         self.start_diagnostics()
-        self.summary = dict(path=self.path, storage=storage, topics=topics or None)
+        self.summary = dict(path=self.path, storage=storage, topics=topics or None,
+                            lockstep_samples=samples or None)
 
     def subscribe(self, topic, msgtype):
         """Open a raw subscription; its bag connection follows at the first message."""
@@ -227,9 +266,12 @@ class RecorderNode(AmbNode):
         def write(data, topic=topic):
             if self.writer is None:
                 return
-            if topic == self.clock_topic and self.drives_clock:
-                self.follow_recorded_clock(data)
-            stamp = self.bag_time(topic, data)
+            header = header_ns(data) if self.stamped[topic] else None
+            if topic == self.clock_topic and self.drives_clock and header is not None:
+                self.follow_recorded_clock(header)
+            if self.tracker is not None and self.tracker.note(topic, header):
+                self.progress = time.monotonic()
+            stamp = self.bag_time(topic, header)
             conn = self.connections.get(topic) or self.connect(topic)
             if self.file_start is None:
                 self.file_start = stamp
@@ -241,7 +283,8 @@ class RecorderNode(AmbNode):
             self.messages[topic] += 1
             self.written += len(data)
 
-        self.create_subscription(message_class(msgtype), topic, write, qos, raw=True)
+        self.subscriptions_by_topic[topic] = self.create_subscription(
+            message_class(msgtype), topic, write, qos, raw=True)
 
     def connect(self, topic):
         """Add the bag connection of ``topic`` with the QoS its publishers offer."""
@@ -251,20 +294,21 @@ class RecorderNode(AmbNode):
             offered_qos_profiles=offers or [bag_qos(self.qos[topic])])
         return self.connections[topic]
 
-    def follow_recorded_clock(self, data):
-        """Set the node's sim time from a recorded ``/clock`` message (CDR bytes)."""
-        ns = header_ns(data)
-        if ns is not None:
-            self.clock_ns = ns
-            self.get_clock().set_ros_time_override(Time(nanoseconds=ns))
+    def follow_recorded_clock(self, ns):
+        """Set the node's sim time from a recorded ``/clock`` message's time ``ns`` [ns]."""
+        self.clock_ns = ns
+        self.get_clock().set_ros_time_override(Time(nanoseconds=ns))
 
-    def bag_time(self, topic, data):
-        """Bag time of a message [ns] (see the module docstring), non-decreasing per topic."""
+    def bag_time(self, topic, header):
+        """
+        Bag time of a message [ns] (see the module docstring), non-decreasing per topic.
+
+        ``header`` is its header stamp (or a Clock's time) [ns], None when it has none.
+        """
         if not self.sim_time:
             stamp = time.time_ns()
         else:
             stamp = self.clock_ns if self.drives_clock else self.get_clock().now().nanoseconds
-            header = header_ns(data) if self.stamped[topic] else None
             if header is not None and abs(header - stamp) <= STAMP_TRUST_NS:
                 stamp = header
         last = self.last.get(topic, 0)
@@ -289,10 +333,41 @@ class RecorderNode(AmbNode):
                     self.subscribe(topic, types[0])
                     self.pending.discard(topic)
 
+    def check_run(self):
+        """
+        Lockstep: end the run once every sample is in, or once it is over and stalled.
+
+        Every per-sample topic it records is waited for: a writer it matches late (transient
+        local) still hands over its history, which the plant keeps alive until the end.
+        """
+        if self.finished:
+            return
+        tracker = self.tracker
+        sensors = self.subscriptions_by_topic[self.sensors_topic].get_publisher_count()
+        self.plant_seen = self.plant_seen or sensors > 0
+        last_in = tracker.last_sample_seen(self.sensors_topic)
+        if last_in and not tracker.missing():
+            self.get_logger().info(f'lockstep: all {tracker.samples} samples of every loop topic '
+                                   'recorded; the run is over')
+            self.finished = True
+            return
+        plant_gone = self.plant_seen and not sensors
+        if (last_in or plant_gone) and time.monotonic() - self.progress > DRAIN_STALL_S:
+            self.get_logger().error(f'lockstep run over, no new sample for {DRAIN_STALL_S:g} s; '
+                                    'the bag lacks samples: '
+                                    f'{describe_missing(tracker.counts())}')
+            self.exit_code = 1
+            self.finished = True
+
     def status(self):
         total = sum(self.messages.values())
-        return 0, 'recording', {'path': self.path, 'messages': total,
-                                'topics': len(self.types)}
+        values = {'path': self.path, 'messages': total, 'topics': len(self.types)}
+        level, message = 0, 'recording'
+        if self.tracker is not None:
+            values['samples_missing'] = describe_missing(self.tracker.counts()) or 'none'
+            if self.exit_code:
+                level, message = 2, 'samples missing from the bag'
+        return level, message, values
 
     def close(self):
         """Finalize the bag (metadata written); called on shutdown."""

@@ -391,8 +391,8 @@ def bench_network(quick):
     its transport floor (``transport_floor``: the same five processes, topics, readers, QoS,
     executor and scheduler, no work); the bare three-process chain over the critical path.
     """
-    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    from .launcher import free_domain, isolated_env
+    env = isolated_env(free_domain())
     steps = 600 if quick else 6000
     fifo = fifo_permitted()
     if not fifo:
@@ -455,8 +455,8 @@ def bench_network(quick):
 
 def bench_levitate(quick):
     """Run the realtime scenario at 1 kHz for 60 s (10 s quick); report how it levitated."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    from .launcher import free_domain, isolated_env
+    env = isolated_env(free_domain())
     seconds = 10.0 if quick else 60.0
     print(f'\n## realtime beam_pid_1khz for {seconds:g} s')
     achieved, stats, data = _network_run('beam_pid_1khz', 'realtime', seconds, [], env)

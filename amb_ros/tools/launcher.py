@@ -3,7 +3,9 @@
 
 Each process is exactly the executable ``ros2 run amb_ros <name>`` starts, with the scenario
 as its params file, on an isolated ROS domain (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``)
-that is checked to be unused first (no node discovered on it within ``DOMAIN_PROBE_S``).
+that is checked to be unused first (no node discovered on it within ``DOMAIN_PROBE_S``) and
+whose DDS ports cannot collide with the kernel's ephemeral ports (``domains``); a random domain
+is also reserved for the run, so two runs or test sessions on one machine never share it.
 With a namespace (``amb run --namespace rig1``) every node runs as ``/rig1/<name>``
 (``-r __ns:=/rig1``) on its own ``/rig1/clock`` (``-r /clock:=/rig1/clock``), so rigs side by
 side on one domain neither share topics nor follow each other's lockstep clock; a domain given
@@ -30,14 +32,16 @@ from pathlib import Path
 
 import yaml
 
+from ..core.bag.completeness import bag_completeness, describe_missing
 from ..core.bag.reader import read_bag
 from ..core.params import ParameterError
 from ..core.scenario import NODES, Scenario, node_fqn, normalize_namespace
 from ..nodes.scheduling import PRIORITY_MAX
+from .domains import Reservation, max_safe_domain, unsafe_reason
 
 START_ORDER = ('recorder', 'controller', 'flux_estimator', 'disturbance', 'plant')
 STOP_ORDER = ('plant', 'disturbance', 'controller', 'flux_estimator', 'recorder')
-DOMAINS = (100, 200)    # range of the random ROS_DOMAIN_ID
+DOMAINS = (1, max_safe_domain())  # range of the random ROS_DOMAIN_ID (0: everyone's default)
 DOMAIN_PROBE_S = 1.0    # how long a domain is watched for nodes before it is taken [s]
 DOMAIN_TRIES = 8        # random domains tried before giving up
 PR_SET_PDEATHSIG = 1    # prctl option (linux/prctl.h)
@@ -108,7 +112,12 @@ def domain_nodes(domain, wait=DOMAIN_PROBE_S, namespace=None):
             os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = saved
 
 
-def free_domain(domain=None, probe=domain_nodes, rng=random, namespace=None):
+#: The random domain of this process's run, held until the process ends.
+RUN_DOMAIN = Reservation()
+
+
+def free_domain(domain=None, probe=domain_nodes, rng=random, namespace=None,
+                reservation=RUN_DOMAIN):
     """
     Return a ROS domain with no node on it: ``domain`` if given, else a random one.
 
@@ -125,16 +134,20 @@ def free_domain(domain=None, probe=domain_nodes, rng=random, namespace=None):
         The run's namespace: a requested domain is then refused only when nodes of this
         namespace are on it (another rig's nodes may share the domain). A random domain is
         always a free one.
+    reservation : Reservation
+        Where a random domain is reserved (skipped when another run or test session holds it).
 
     Raises
     ------
     ParameterError
-        The requested domain is in use (by the namespace), or every random one tried was.
+        The requested domain is in use (by the namespace) or its ports reach the ephemeral
+        range, or every random one tried was taken.
 
     """
     if domain is not None:
-        if not 0 <= int(domain) <= 232:
-            raise ParameterError(f'ROS_DOMAIN_ID {domain} is outside 0..232')
+        reason = unsafe_reason(domain)
+        if reason:
+            raise ParameterError(reason)
         if namespace is None or normalize_namespace(namespace) == '/':
             names = probe(int(domain))
             if names:
@@ -154,8 +167,11 @@ def free_domain(domain=None, probe=domain_nodes, rng=random, namespace=None):
         if candidate in tried:
             continue
         tried.append(candidate)
+        if not reservation.take([candidate]):
+            continue
         if not probe(candidate):
             return candidate
+        reservation.release([candidate])
     raise ParameterError(f'no free ROS domain found (tried {", ".join(map(str, tried))})')
 
 
@@ -223,7 +239,10 @@ def params_file(scenario, timing, duration, bag, storage, namespace=None, priori
     sections merged in file order, the overrides last) and this run's settings: the timing,
     the plant's lockstep protocol and sample count, ``use_sim_time`` on the recorder in
     lockstep (it stamps the bag from the rig's clock; the loop nodes take their time from the
-    sample stamps and need no ``/clock`` work), the recorder's bag.
+    sample stamps and need no ``/clock`` work), the recorder's bag. A lockstep run of N
+    samples is ended by its recorder: the plant holds its writers after the last sample
+    (``hold_at_end``) until the recorder, told N (``lockstep_samples``), has every sample of
+    every loop topic.
 
     Parameters
     ----------
@@ -267,6 +286,9 @@ def params_file(scenario, timing, duration, bag, storage, namespace=None, priori
     if timing == 'lockstep' or duration > 0.0:  # realtime too: counted from the first sample
         plant['run_steps'] = int(round(duration * rate))
     nodes['recorder'].update(path=str(bag), storage=storage)
+    if timing == 'lockstep' and plant.get('run_steps'):  # the recorder ends the run
+        plant['hold_at_end'] = True
+        nodes['recorder'].update(lockstep_samples=plant['run_steps'], rate_hz=float(rate))
     data = {node_fqn(node, namespace): {'ros__parameters': values}
             for node, values in nodes.items()}
     handle = tempfile.NamedTemporaryFile('w', suffix='.yaml', prefix='amb_run_', delete=False)
@@ -358,7 +380,7 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
     storage : str
         ``mcap`` or ``sqlite3``.
     domain : int, optional
-        ROS_DOMAIN_ID (default: a random free one in 100..200). In a namespace, a given
+        ROS_DOMAIN_ID (default: a random free one in ``DOMAINS``). In a namespace, a given
         domain may hold other rigs; it is refused when it has nodes of the same namespace.
     log_dir : Path, optional
         Folder of the node logs (default: a new temporary folder).
@@ -425,13 +447,14 @@ def run_network(args):
         where = '' if namespace == '/' else f' in {namespace}'
         print(f'amb run: {scenario.name} ({timing}, {duration:g} s){where} on ROS_DOMAIN_ID '
               f'{env["ROS_DOMAIN_ID"]}; logs in {log_dir}', file=sys.stderr)
-        plant = processes['plant']
-        if timing == 'lockstep':
+        plant, recorder = processes['plant'], processes['recorder']
+        if timing == 'lockstep':  # the recorder ends the run once it has every sample
             deadline = time.monotonic() + 60.0 + duration * scenario.rate_hz() * 0.01
-            while plant.poll() is None and time.monotonic() < deadline:
+            ender = recorder if duration > 0.0 else plant
+            while ender.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.05)
-                if any(p.poll() not in (None, 0) for n, p in processes.items() if n != 'plant'):
-                    break
+                if any(p.poll() not in (None, 0) for p in processes.values()):
+                    break  # a node failed (the plant timed out, ...)
         else:  # the plant stops after run_steps, counted from its first sample
             deadline = time.monotonic() + 90.0 + 2.0 * duration
             while plant.poll() is None and time.monotonic() < deadline:
@@ -448,12 +471,23 @@ def run_network(args):
         finally:
             signal.signal(signal.SIGINT, previous)
     failed = {n: c for n, c in codes.items() if c not in (0, -2, 130)}
-    if failed or not (bag / 'metadata.yaml').exists():
+    if not (bag / 'metadata.yaml').exists() or any(n != 'recorder' for n in failed):
         raise ValueError(f'node(s) failed: {failed}; see the logs in {log_dir}')
-    sensors = read_bag(bag).joint('sensors')
+    data = read_bag(bag)
+    sensors = data.joint('sensors')
     if not interrupted and (sensors is None or len(sensors) == 0):
         raise ValueError(f'the bag {bag} holds no sensors samples: the loop never ran; see '
                          f'the logs in {log_dir}')
+    steps = int(round(duration * scenario.rate_hz()))
+    missing = ''
+    if timing == 'lockstep' and steps and not interrupted:
+        missing = describe_missing(bag_completeness(data, steps, round(1e9 / scenario.rate_hz())))
+    elif failed:
+        raise ValueError(f'node(s) failed: {failed}; see the logs in {log_dir}')
     annotate_bag(bag, scenario, timing, args.param)
     code = report(bag, scenario.name, args)
+    if missing:
+        print(f'amb run: error: the bag {bag} lacks samples of the run: {missing}; see the '
+              f'logs in {log_dir}', file=sys.stderr)
+        return 1
     return 130 if interrupted else code

@@ -21,6 +21,15 @@ SHADOW_PREFIX = 'controller/shadow/'
 
 FIELDS = ('position', 'velocity', 'effort')
 
+#: Lockstep: samples the disturbance node publishes ahead of the plant's ``/clock``.
+DISTURBANCE_LEAD = 2
+#: The topics that carry one message per sample of a run (``/clock``, ``/diagnostics`` and
+#: ``controller/active_law`` do not); the disturbance node's two run ``DISTURBANCE_LEAD``
+#: samples ahead.
+PER_SAMPLE_TOPICS = (SENSORS, FLUX, VOLTAGE, TRUTH_ROTOR, TRUTH_COILS, REFERENCE,
+                     CONTROLLER_STATE, DISTURBANCE, SENSOR_INJECTION)
+LEAD_TOPICS = (DISTURBANCE, SENSOR_INJECTION)
+
 # Which quantity each JointState field of a loop topic carries (None: the field is empty),
 # and whether the joints are the coils, the DOFs or the law state entries. The one table the
 # nodes, the simulator, the writer, the reader, the metrics and the plots share.
