@@ -146,8 +146,6 @@ def test_a_plant_started_with_a_bad_parameter_says_why_in_one_line(param):
 
 
 @pytest.mark.network
-@pytest.mark.xfail(strict=False, reason='passes alone; failed once in the full suite on a '
-                   'clean clone (a bounded wait of the running plant), cause not found yet')
 def test_a_running_plant_refuses_bad_and_loosening_sets_over_the_parameter_service():
     process = node('model:=beam', 'rate_hz:=1000.0', 'timing:=realtime', 'v_max:=50.0')
     context = Context()

@@ -5,7 +5,6 @@ Each test has its own ROS domain with localhost discovery; waits are bounded; ev
 is ended by its PID.
 """
 
-import functools
 import signal
 import subprocess
 import time
@@ -23,29 +22,6 @@ pytestmark = pytest.mark.network  # every test here starts ROS nodes
 isolate()
 
 
-def attempts(test):
-    """
-    Run a timing-sensitive test up to three times; it passes if one attempt passes.
-
-    These tests need the 2-core machine to keep up in real time; a load spike from elsewhere
-    must not fail them, while a real fault fails all three attempts (the assertions are
-    unchanged).
-    """
-    @functools.wraps(test)  # pytest sees the test's own fixtures
-    def run(**fixtures):
-        errors = []
-        for k in range(3):
-            folder = fixtures['tmp_path'] / f'attempt{k}'
-            folder.mkdir()
-            try:
-                return test(**dict(fixtures, tmp_path=folder))
-            except AssertionError as err:
-                errors.append(err)
-        raise AssertionError(f'all three attempts failed: {errors}')
-    return run
-
-
-@attempts
 def test_realtime_500hz_levitates_loses_nothing_and_survives_a_controller_kill(tmp_path):
     net = Network(tmp_path, 'beam_pid', REALTIME_BEAM, 'realtime', domain=3)
     probe = Probe(net.domain)
@@ -89,7 +65,6 @@ def test_realtime_500hz_levitates_loses_nothing_and_survives_a_controller_kill(t
     # The stale fraction depends on the machine's load: amb bench reports it, a test does not.
 
 
-@attempts
 def test_every_node_exits_within_a_second_on_sigint_and_sigterm(tmp_path, run_scenario):
     from amb_ros.core.bag.writer import write_recording
     bag = write_recording(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'play')

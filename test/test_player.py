@@ -19,6 +19,7 @@ from rosbags.typesys import Stores, get_typestore
 from amb_ros.core.bag.reader import read_bag
 from amb_ros.core.bag.writer import write_recording
 from amb_ros.core.metrics import analyze
+from amb_ros.nodes.recorder import header_ns
 from amb_ros.tools.launcher import executable, stop
 from rosnet import BASE_DOMAIN, isolate
 
@@ -127,23 +128,60 @@ def test_recorder_splits_by_size_into_one_bag_of_several_files(run_scenario, tmp
     assert raw_messages(recorder_out, '/sensors') == raw_messages(original, '/sensors')
 
 
+class LatestSensors:
+    """An in-process reader of ``sensors`` that remembers the newest stamp it received."""
+
+    def __init__(self, domain):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node('latest_sensors', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.latest = None
+        self.node.create_subscription(JointState, 'sensors', self.on_sensors, 1000, raw=True)
+
+    def on_sensors(self, data):
+        self.latest = header_ns(data)
+
+    def spin(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self):
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
 @pytest.mark.network
-def test_a_killed_mcap_recording_is_recovered_up_to_the_last_chunk(run_scenario, tmp_path):
-    run = run_scenario('baloh_beam_product_sine', 1.5, '/**.rate_hz:=1000.0')
+def test_a_recorder_killed_while_it_records_loses_at_most_a_second_after_recover(
+        run_scenario, tmp_path):
+    """kill -9 of the recorder during a real-time replay: ``amb recover`` keeps all but <= 1 s."""
+    run = run_scenario('baloh_beam_product_sine', 6.0, '/**.rate_hz:=1000.0')
     original = write_recording(run, tmp_path / 'original')
     env = env_for(1)
     killed = tmp_path / 'killed'
+    watch = LatestSensors(BASE_DOMAIN + 1)
     recorder = subprocess.Popen(executable('recorder') + ['--ros-args', '-p', f'path:={killed}'],
                                 env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    player = subprocess.Popen(executable('player') + [
+        '--ros-args', '-p', f'bag:={original}', '-p', 'wait_for_subscribers:=1'],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     try:
-        player = subprocess.Popen(executable('player') + [
-            '--ros-args', '-p', f'bag:={original}', '-p', 'wait_for_subscribers:=1'],
-            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
-        assert player.wait(120) == 0
-        time.sleep(1.5)  # one flush period
-    finally:
+        deadline = time.monotonic() + 120
+        while (watch.latest is None or watch.latest < 3 * 10**9) and time.monotonic() < deadline:
+            watch.spin(0.05)  # kill it 3 s into the run, while messages flow
+        assert watch.latest is not None and player.poll() is None, player.poll()
         recorder.send_signal(signal.SIGKILL)
         recorder.wait(10)
+        killed_at = watch.latest  # the newest sample sent before the kill [ns]
+    finally:
+        watch.close()
+        stop(recorder)
+        stop(player)
     assert not (killed / 'metadata.yaml').exists()
     analyze_out = subprocess.run([sys.executable, '-m', 'amb_ros.tools.cli', 'analyze',
                                   str(killed)], capture_output=True, text=True)
@@ -153,6 +191,8 @@ def test_a_killed_mcap_recording_is_recovered_up_to_the_last_chunk(run_scenario,
     assert out.returncode == 0, out.stderr
     recovered = raw_messages(tmp_path / 'killed_recovered', '/sensors')
     expected = raw_messages(original, '/sensors')
-    print(f'recovered {len(recovered)} of {len(expected)} sensor messages after kill -9')
     assert 0 < len(recovered) <= len(expected)
     assert recovered == expected[:len(recovered)]  # everything up to the last flushed chunk
+    lost_s = (killed_at - header_ns(recovered[-1])) * 1e-9
+    print(f'kill -9 at rig time {killed_at * 1e-9:.3f} s: {lost_s:.3f} s of the tail lost')
+    assert lost_s <= 1.0

@@ -59,10 +59,6 @@ class Progress:
         rclpy.shutdown(context=self.context)
 
 
-@pytest.mark.xfail(strict=False, reason='a loop node killed while the recorder lags behind '
-                   'it takes its unrecorded answers with it (seen: the voltages 0..400 of a '
-                   'controller killed at sample 400 never reached the bag); the DDS reader '
-                   'seems to drop the samples of a lost writer that were not taken yet')
 def test_each_loop_node_killed_and_restarted_leaves_every_sample_in_the_bag(tmp_path):
     net = Network(tmp_path, 'beam_pid', OVERRIDES, duration=STEPS / RATE, domain=4)
     watch = Progress(net.domain)

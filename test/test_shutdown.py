@@ -223,8 +223,6 @@ def wait_nodes(process, domain, timeout=150.0):
 
 
 @pytest.mark.network
-@pytest.mark.xfail(strict=False, reason='passes alone (14 s); in the full suite on a clean clone '
-                   'amb run did not end within 60 s of the Ctrl-C, cause not found yet')
 def test_ctrl_c_of_amb_run_stops_the_nodes_in_order_and_still_reports(tmp_path):
     domain = BASE_DOMAIN + 3
     process = amb_run(tmp_path, domain)

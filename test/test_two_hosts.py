@@ -67,8 +67,6 @@ def two_hosts():
             _ip('netns', 'del', ns)
 
 
-@pytest.mark.xfail(strict=False, reason='intermittently the bag holds no voltage messages '
-                   '(seen once in test_network too); the cause is not found yet')
 def test_lockstep_split_over_two_hosts_equals_amb_sim(tmp_path, two_hosts):
     scenario = Scenario.load('beam_pid').override(OVERRIDES).validate()
     bag = tmp_path / 'bag'

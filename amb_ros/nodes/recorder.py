@@ -8,8 +8,9 @@ clock; ``['*']`` records every topic discovered while it runs. The loop topics a
 are resolved in the node's namespace (``-r __ns:=/rig1`` records ``/rig1/sensors``, ... and,
 with the launcher's ``/clock:=/rig1/clock``, ``/rig1/clock``); ``/diagnostics`` and
 ``/parameter_events`` stay absolute. Bag topic names are the resolved names. mcap by default
-(flushed every second of wall time), sqlite3 on request (committed at close). The bag is
-finalized on SIGINT and SIGTERM.
+(its open chunk closed and flushed every ``FLUSH_S`` of wall time, so a kill -9 loses at most
+that much), sqlite3 on request (committed at close). The bag is finalized on SIGINT and
+SIGTERM.
 
 Bag time. Realtime (``use_sim_time`` false): the receive time (system clock) of each message.
 On sim time (``use_sim_time:=true``, as ``amb run`` starts it in lockstep; ``ros2 bag record
@@ -77,6 +78,8 @@ STAMP_TRUST_NS = 86_400 * 10**9
 #: A bag time this far behind the topic's last is a restarted clock, not disorder [ns] (0.1 s).
 RESTART_NS = 10**8
 _STAMP = {0: struct.Struct('>iI'), 1: struct.Struct('<iI')}  # by the CDR endianness byte
+#: Wall time between two flushes of the mcap file [s]: what a kill -9 can lose at most.
+FLUSH_S = 0.5
 #: Lockstep: a run that is over, with no new sample for this long, is recorded as it is [s].
 DRAIN_STALL_S = 5.0
 
@@ -226,7 +229,7 @@ class RecorderNode(AmbNode):
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # not sim time: it may stand still
         if self.every or self.pending:
             self.create_timer(0.5, self.discover, clock=wall)
-        self.create_timer(1.0, self.flush, clock=wall)
+        self.create_timer(FLUSH_S, self.flush, clock=wall)
         self.tracker = None  # lockstep_samples: which samples of each loop topic are in
         if samples:
             per_sample = {self.resolve_topic_name(t): t for t in T.PER_SAMPLE_TOPICS}
@@ -318,8 +321,17 @@ class RecorderNode(AmbNode):
         return stamp
 
     def flush(self):
-        """Push completed mcap chunks to disk, so a kill -9 loses at most the open chunk."""
-        bio = getattr(getattr(self.writer, 'storage', None), 'bio', None)
+        """
+        Close the open mcap chunk and push the file to disk, every ``FLUSH_S`` of wall time.
+
+        A kill -9 then loses at most that much of the recording (plus what the recorder had
+        not received yet); ``amb recover`` restores everything before it.
+        """
+        storage = getattr(self.writer, 'storage', None)
+        chunk = getattr(storage, 'chunk', None)
+        if chunk is not None and chunk.msgs:
+            storage.close_chunk()
+        bio = getattr(storage, 'bio', None)
         if bio is not None:
             bio.flush()
 
