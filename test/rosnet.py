@@ -41,11 +41,11 @@ class Network:
             self.close()
             raise
 
-    def start(self, node, *args):
-        """Start ``node`` with the run's params file (then the ROS arguments ``args``)."""
+    def start(self, node):
+        """Start ``node`` with the run's params file."""
         log = open(self.logs / f'{node}.log', 'a')
         self.processes[node] = subprocess.Popen(
-            executable(node) + ['--ros-args', '--params-file', str(self.params), *args],
+            executable(node) + ['--ros-args', '--params-file', str(self.params)],
             stdout=log, stderr=subprocess.STDOUT, env=self.env)
         return self.processes[node]
 

@@ -14,6 +14,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
+import yaml
 import rclpy.executors
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
@@ -197,7 +198,11 @@ def test_a_restarted_lockstep_plant_is_followed(tmp_path):
     try:
         assert net.wait_run(START) == 0, net.log('plant')[-2000:]
         assert stop(net.processes['plant']) == 0  # it held its writers for the recorder
-        net.start('plant', '-p', 'hold_at_end:=false')  # this one ends when its samples are
+        params = yaml.safe_load(net.params.read_text())  # the second one ends by itself,
+        params['/plant']['ros__parameters'].update(  # with no recorder (it ended the first)
+            hold_at_end=False, expected_subscribers=2)
+        net.params.write_text(yaml.safe_dump(params))
+        net.start('plant')
         code = None
         deadline = time.monotonic() + 120
         while code is None and time.monotonic() < deadline:
@@ -252,6 +257,11 @@ def test_huge_wrench_injection_and_voltage_are_refused(tmp_path):
     Before: the plant's state went NaN for good, the injection had no bound, and the blended
     estimator's every later flux was non-finite. Now each is refused and counted; the rotor
     stays finite and the estimates finite.
+
+    The controller and the disturbance node are stopped first: their messages at the loop rate
+    would share the inputs' keep-last-5 queues with the test's, and a node that lags drops
+    the oldest unread (by design: it works on the newest), so not every bad message would be
+    taken and counted. The plant and the estimator go on sampling.
     """
     net = Network(tmp_path, 'beam_pid', REALTIME + ['flux_estimator.method:=blended'],
                   'realtime', domain=4)
@@ -259,10 +269,15 @@ def test_huge_wrench_injection_and_voltage_are_refused(tmp_path):
     try:
         assert wait_for(lambda: peer.count('/controller', 'samples') > 200, START,
                         spin=peer.spin), peer.diagnostics
-        rejected = peer.count('/plant', 'rejected')
         for topic, count in (('disturbance', 2), ('sensor_injection', 2), ('voltage', 3)):
             assert wait_for(lambda: peer.pubs[topic].get_subscription_count() >= count, 30,
                             spin=peer.spin), topic
+        for node in ('controller', 'disturbance'):
+            assert stop(net.processes[node]) == 0, node
+        assert wait_for(lambda: peer.count('/plant', 'watchdog_trips') >= 1, 30,
+                        spin=peer.spin), peer.diagnostics['/plant']
+        peer.spin(1.0)  # a diagnostics period: the counts below are the settled ones
+        rejected = {n: peer.count(n, 'rejected') for n in ('/plant', '/flux_estimator')}
         for _ in range(3):
             now = peer.now_ns()
             wrench = WrenchStamped()
@@ -282,8 +297,12 @@ def test_huge_wrench_injection_and_voltage_are_refused(tmp_path):
         positions = np.array([m.position for m in peer.rotor])
         assert np.all(np.isfinite(positions)) and np.all(np.abs(positions) < 0.0081)
         assert all(np.all(np.isfinite(m.position)) for m in peer.flux)
-        assert peer.count('/plant', 'rejected') >= rejected + 6, peer.diagnostics['/plant']
-        assert peer.count('/flux_estimator', 'rejected') >= 3, peer.diagnostics
+
+        def counted():  # each bad message refused and counted once: 9 at the plant, 3 here
+            return tuple(peer.count(n, 'rejected') - rejected[n] for n in rejected)
+
+        assert wait_for(lambda: counted() == (9, 3), 10, spin=peer.spin), (counted(),
+                                                                           peer.diagnostics)
     finally:
         peer.close()
         net.close()
@@ -303,8 +322,7 @@ def test_a_recorder_started_first_records_every_sample_from_the_first(tmp_path):
                   'realtime', domain=0)
     try:
         assert net.wait_run(START) == 0, net.log('plant')[-2000:]
-        time.sleep(1.0)
-    finally:
+    finally:  # the plant's readers acknowledged its samples; the recorder drains at its stop
         net.close()
     first = re.search(r'first sample stamped (\d+) ns', net.log('plant'))
     assert first, net.log('plant')[-2000:]

@@ -173,8 +173,10 @@ def test_malformed_messages_are_rejected_and_counted(lockstep):
     net, probe = lockstep
     pub = probe.node.create_publisher(JointState, 'voltage', 10)
     sensors_pub = probe.node.create_publisher(JointState, 'sensors', 10)
-    time.sleep(1.0)
-    probe.spin(0.5)
+    # matched by the plant, and by the estimator and the controller (the recorder takes no
+    # volatile writer)
+    assert wait_for(lambda: pub.get_subscription_count() >= 1
+                    and sensors_pub.get_subscription_count() >= 2, 30, spin=probe.spin)
     bad = [JointState(name=['A1'], effort=[1.0]),
            JointState(name=['A1', 'A2'], effort=[float('nan'), 1.0]),
            JointState(name=['A1', 'A2'], effort=[1e9, 0.0]),

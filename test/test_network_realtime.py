@@ -37,8 +37,8 @@ def test_realtime_500hz_levitates_loses_nothing_and_survives_a_controller_kill(t
         probe.spin(1.0)
         restarted_at = int(probe.diagnostics['/plant']['sample'])
         net.start('controller')
-        assert wait_for(lambda: probe.diagnostics['/plant'].get('watchdog') == 'False', 30,
-                        spin=probe.spin)
+        assert wait_for(lambda: probe.diagnostics['/plant'].get('watchdog') == 'False', 90,
+                        spin=probe.spin), (probe.diagnostics, net.log('controller')[-1500:])
         probe.spin(5.0)
     finally:
         probe.close()

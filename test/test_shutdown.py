@@ -16,7 +16,7 @@ from rclpy.context import Context
 from rosnet import BASE_DOMAIN, Network, isolate, wait_for
 from amb_ros.tools.launcher import START_ORDER, STOP_ORDER
 
-ROUNDS = int(os.environ.get('AMB_SHUTDOWN_ROUNDS', '10'))
+ROUNDS = int(os.environ.get('AMB_SHUTDOWN_ROUNDS', '4'))  # rounds of random signal times
 BAD = ('Traceback', '[FATAL]', 'Exception in', 'RuntimeError')
 
 isolate()

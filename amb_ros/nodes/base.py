@@ -106,18 +106,22 @@ class AmbNode(Node):
         self.get_logger().warn(f'{topic} rejected: {shorten(reason)}',
                                throttle_duration_sec=1.0)
 
+    def drain(self, spin):
+        """After a stop request, before ``close``: take what is still queued (the recorder)."""
+
     def close(self):
         """
-        Before the node is destroyed: in lockstep, let the readers acknowledge the loop samples.
+        Before the node is destroyed: let the readers acknowledge the loop samples.
 
         A reliable writer that goes away takes its unacknowledged samples with it, so a
-        recorder still behind the loop (``amb run`` stops it last) would lose the tail of a
-        run. Each loop publisher (``LOOP_QOS``) is waited for in turn, ``ACK_WAIT_S`` at most
-        in all. Not in realtime, where a publisher that runs on its own timer may have sent to
-        a reader that is gone (its samples are never acknowledged), nor for the low-rate
-        topics, whose acknowledgements wait for the writer's periodic heartbeat.
+        recorder still behind the loop would lose the tail of a run. Each loop publisher
+        (``LOOP_QOS``) is waited for in turn, ``ACK_WAIT_S`` at most in all (a reader that is
+        gone but not yet unmatched never acknowledges), in lockstep and when the node ended
+        its run itself (a realtime plant after ``run_steps``); not when a signal stops a
+        realtime node, which then exits at once. The low-rate topics are skipped: their
+        acknowledgements wait for the writer's periodic heartbeat.
         """
-        if getattr(self, 'timing', None) != 'lockstep':
+        if getattr(self, 'timing', None) != 'lockstep' and not self.finished:
             return
         deadline = time.monotonic() + ACK_WAIT_S
         for pub in self.publishers:

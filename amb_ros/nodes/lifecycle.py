@@ -174,6 +174,8 @@ def run_node(factory, args=None, kernels=False):
             while not stop and rclpy.ok() and not any(node.finished for node in nodes):
                 executor.spin_once(timeout_sec=0.05)
             code = 0 if stop else max(node.exit_code for node in nodes)
+            for node in nodes:  # what is still queued (the recorder's messages)
+                node.drain(lambda seconds: executor.spin_once(timeout_sec=seconds))
     except (KeyboardInterrupt, ExternalShutdownException):
         stop.deferred = True
     except (ParameterError, ParameterException, ValueError) as err:  # bad input: one line

@@ -80,6 +80,8 @@ RESTART_NS = 10**8
 _STAMP = {0: struct.Struct('>iI'), 1: struct.Struct('<iI')}  # by the CDR endianness byte
 #: Wall time between two flushes of the mcap file [s]: what a kill -9 can lose at most.
 FLUSH_S = 0.5
+#: Longest drain of the queued messages once stopped [s] (``drain``; a node exits within 1 s).
+DRAIN_S = 0.3
 #: Lockstep: a run that is over, with no new sample for this long, is recorded as it is [s].
 DRAIN_STALL_S = 5.0
 
@@ -380,6 +382,22 @@ class RecorderNode(AmbNode):
             if self.exit_code:
                 level, message = 2, 'samples missing from the bag'
         return level, message, values
+
+    def drain(self, spin):
+        """
+        Stopped: take what the subscriptions still hold before the bag is closed.
+
+        Spins while messages keep coming (each 50 ms window brings one), ``DRAIN_S`` at most:
+        the writers stopped before the recorder (``amb run`` stops it last), so what is queued
+        is the tail of the run.
+        """
+        deadline = time.monotonic() + DRAIN_S
+        before = None
+        while time.monotonic() < deadline and before != sum(self.messages.values()):
+            before = sum(self.messages.values())
+            window = time.monotonic() + 0.05
+            while time.monotonic() < window:
+                spin(0.01)
 
     def close(self):
         """Finalize the bag (metadata written); called on shutdown."""
