@@ -2,9 +2,9 @@
 The stamp gate, the bounded stores and the sample join of ``nodes/sync.py`` (no ROS).
 
 A future stamp is refused and counted and the stream goes on; a backwards jump is refused
-unless it is a restart (followed when the receiver's clock went back too, or after a few
-consistent samples with no sample of the old timeline between them); stores never grow past
-their size whatever the stamps.
+unless the sender's clock really restarted (the receiver's clock went back too, or the same
+older stamp is resent a few times in a row, as a restarted lockstep plant does); a burst of old
+data is refused however long it is; stores never grow past their size whatever the stamps.
 """
 
 import numpy as np
@@ -45,8 +45,12 @@ def test_lockstep_restart_follows_the_clock_at_once():
     assert gate.counts['restarts'] == 1
 
 
-def test_restart_without_a_clock_after_consistent_samples():
-    """Resends of the restarted plant's first sample, then its sequence, are followed."""
+def test_restart_without_a_clock_after_resends_of_its_first_sample():
+    """
+    A restarted lockstep plant waits for the answer to its first sample and resends it.
+
+    Three copies of that one older stamp in a row are the restart; then its sequence is new.
+    """
     gate = StampGate(P, follow=3)
     for k in range(1000):
         gate.check(k * P)
@@ -55,6 +59,53 @@ def test_restart_without_a_clock_after_consistent_samples():
     assert gate.check(0) == RESTART
     assert gate.check(P) == NEW
     assert gate.counts['stamp_backwards'] == 2
+
+
+@pytest.mark.parametrize('start, count', [(0, 3), (0, 10_000), (123 * P, 50), (999 * P, 4)])
+def test_a_burst_of_old_data_never_takes_over_the_timeline(start, count):
+    """
+    A bag played onto the live graph: consecutive older stamps, then the live stream again.
+
+    Before: the third consecutive older stamp was followed as a restart, and from then on
+    every live sample was refused as ahead (lockstep: the loop stopped). Now each old sample
+    is refused and counted and every live one is accepted.
+    """
+    gate = StampGate(P, follow=3)
+    live = 500_000                                   # 50 s at 10 kHz
+    for k in range(live - 1000, live):
+        gate.check(k * P)
+    assert [gate.check(start + k * P) for k in range(count)] == [OLD] * count
+    assert [gate.check(k * P) for k in range(live, live + 100)] == [NEW] * 100
+    assert gate.counts == {'stamp_ahead': 0, 'stamp_backwards': count, 'restarts': 0}
+
+
+def test_a_realtime_burst_of_old_data_never_restarts_the_law():
+    """
+    Realtime: the receiver's clock is wall time; a bag's stamps lie far behind it.
+
+    Before: ``new, old, old, restart`` over and over, each restart resetting the law by the
+    bag's age. Old stamps never start a timeline away from the clock, however often resent.
+    """
+    gate = StampGate(P, slack_ns=100_000_000)
+    now, bag = 50 * 10**9, 0
+    verdicts = []
+    for k in range(3000):
+        now += P
+        verdicts.append(gate.check(now, now))
+        for j in range(3):                           # the player's tick: three due samples
+            verdicts.append(gate.check(bag, now))
+            bag += P if k % 2 else 0                 # ... running on, or one resent
+    assert RESTART not in verdicts and verdicts.count(NEW) == 3000
+    assert gate.counts['restarts'] == 0
+
+
+def test_sim_time_restart_shorter_than_the_window_is_followed_by_its_resends():
+    """/clock went back, but by less than the window: the resends still make the restart."""
+    gate = StampGate(P, slack_ns=10**9)
+    for k in range(100):                             # a 10 ms run of a lockstep plant
+        assert gate.check(k * P, k * P) == NEW
+    assert [gate.check(0, None) for _ in range(3)] == [OLD, OLD, RESTART]
+    assert gate.check(P, P) == NEW
 
 
 def test_interleaved_old_stream_is_never_followed():

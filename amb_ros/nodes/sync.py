@@ -9,9 +9,7 @@ lockstep with sim time), its clock:
 - a stamp more than ``ahead`` samples beyond the present is refused and counted
   (``stamp_ahead``): a bag played onto a live network, a wrong clock;
 - a stamp older than the last one accepted is refused and counted (``stamp_backwards``),
-  unless it starts a new timeline: a plant restart (stamps from 0 again) is followed when the
-  receiver's own clock went back with it, or after ``follow`` consistent samples of the new
-  timeline with no sample of the old one in between (``restarts``);
+  unless the sender's clock really restarted (``restarts``, see ``StampGate``);
 - the stamp accepted last, seen again, is a resend (the lockstep plant repeats a sample whose
   answer it has not received).
 
@@ -33,7 +31,8 @@ AHEAD_SAMPLES = 4
 #: off the critical path (the estimator under a law that needs no flux) lags the loop and its
 #: shallow input queue drops samples, so its next sample may lie tens of samples ahead.
 LOCKSTEP_SLACK_NS = 1_000_000_000
-#: Consistent samples of a new, older timeline after which it is followed (a restart).
+#: Copies of the same older stamp in a row after which its timeline is followed (a restart
+#: of a lockstep sender, which resends its first sample until it is answered).
 FOLLOW_SAMPLES = 3
 #: Realtime: how far a stamp may lie ahead of the receiver's wall clock [ns] (clock offsets
 #: between hosts, scheduling).
@@ -52,6 +51,22 @@ class StampGate:
     """
     Accept or refuse the stamps of one input stream.
 
+    A timeline is followed back (``RESTART``) only when the sender's clock really restarted,
+    which the gate tells from a burst of old data (a bag played onto the live graph, a player
+    sending every due message of its tick at once) as follows:
+
+    - where the receiver's clock is the stamps' timebase (``now_ns``: wall time in realtime,
+      ``/clock`` on sim time), a new timeline lies at the receiver's present: it is followed
+      at once when that clock went back with it (beyond the window), and never when the stamp
+      lies outside the window around the clock. A realtime sender's clock never goes back,
+      so old data is refused for good;
+    - otherwise (and for a restart shorter than the window), a restarted sender is a lockstep
+      plant: it waits for the answer to its first sample and resends that same stamp until it
+      gets one. ``follow`` copies of one older stamp in a row, with no sample of the present
+      timeline between them, are that restart. Old data runs on (0, P, 2P, ... without waiting
+      for an answer) and is refused sample by sample however long the burst, while the
+      present timeline goes on being accepted.
+
     Parameters
     ----------
     period_ns : int
@@ -59,7 +74,7 @@ class StampGate:
     ahead : int
         Samples a stamp may lie beyond the present.
     follow : int
-        Consistent samples of an older timeline after which it is followed.
+        Copies of one older stamp in a row after which its timeline is followed.
     slack_ns : int
         Least window beyond the present [ns] (realtime clock offsets).
 
@@ -125,13 +140,16 @@ class StampGate:
         return OLD
 
     def _restarted(self, stamp, now_ns):
-        """Tell whether an older stamp starts a new timeline (see the module text)."""
-        if (now_ns is not None and self.last - now_ns > self.window_ns
-                and abs(stamp - now_ns) <= self.window_ns):
-            return True  # the receiver's own clock went back with the stamps
+        """Tell whether an older stamp starts a new timeline (see the class text)."""
+        if now_ns is not None:
+            if abs(stamp - now_ns) > self.window_ns:
+                self.candidate.clear()
+                return False  # a new timeline starts at the receiver's present
+            if self.last - now_ns > self.window_ns:
+                return True   # the receiver's own clock went back with the stamps
         c = self.candidate
-        if c and (stamp < c[-1] or stamp - c[-1] > self.window_ns):
-            c.clear()   # not a continuation of the candidate timeline: start over
+        if c and stamp != c[-1]:
+            c.clear()   # not a resend of the candidate's first sample: start over
         c.append(stamp)
         return len(c) >= self.follow
 
