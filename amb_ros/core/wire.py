@@ -8,7 +8,10 @@ which quantity travels in which field, shared with the bag writer and reader), a
 or a Clock. A message laid out exactly as this side would write it (same names, frame and
 field lengths: what every amb_ros node sends) is checked in place; any other layout (another
 frame_id, a foreign publisher) goes through the full decoder, and is accepted when its names
-and field lengths are right. ROS-free.
+and field lengths are right. That decode is bounded by the topic's layout before anything is
+walked: a message longer than any of the layout (``JointWire.limit``: every field filled, a
+frame id of ``FRAME_MAX`` bytes) is refused on its length, a name count other than the
+layout's before a name is read. ROS-free.
 """
 
 import struct
@@ -23,6 +26,8 @@ _TIME = struct.Struct('<iI')
 FLOAT_MAX = float(np.finfo(float).max)
 #: Largest magnitude of a value with no physical bound of its own (finite: no inf, no NaN).
 UNBOUNDED = (-FLOAT_MAX, FLOAT_MAX)
+#: Longest ``header.frame_id`` of a foreign JointState accepted [bytes].
+FRAME_MAX = 256
 
 
 class BadMessage(ValueError):
@@ -87,6 +92,10 @@ class JointWire:
             end = stop
         if end < self.size:
             self.skeleton.append((end, self.size, template[end:]))
+        full = [np.zeros(n)] * 3
+        # the longest message of this layout: every field filled, the longest frame id, the
+        # alignment of the arrays at its worst
+        self.limit = len(JointStateCodec(self.names, 'x' * FRAME_MAX).encode(0, *full)) + 16
 
     def encode(self, stamp_ns, *values):
         """
@@ -143,13 +152,13 @@ class JointWire:
 
     def _decode_foreign(self, data):
         """Full decode of a message laid out otherwise (another frame or publisher)."""
+        if len(data) > self.limit:
+            raise BadMessage(f'{len(data)} bytes: longer than any {self.topic} message of '
+                             f'this rig ({self.limit})')
         try:
-            stamp, _frame, names, *arrays = decode_joint_state(data)
+            stamp, _frame, _names, *arrays = decode_joint_state(data, self.names)
         except ValueError as err:
             raise BadMessage(str(err)) from None
-        if names != self.names:
-            shown = names[:8] + ['...'] if len(names) > 8 else names
-            raise BadMessage(f'names {shown} != {self.names}')
         out = []
         for k in self.filled:
             field, values = T.FIELDS[k], arrays[k]

@@ -89,14 +89,21 @@ class JointStateCodec:
         return b''.join(parts)
 
 
-def decode_joint_state(data):
+def decode_joint_state(data, names=None):
     """
     Decode a CDR JointState without the typestore.
+
+    Every count is checked before what it counts is walked: a name count larger than the
+    bytes left could hold is refused at once, and with ``names`` given, a count other than
+    ``len(names)`` is refused before any name is read and the names are compared as they are
+    read, so the work is bounded by the expected layout, not by the message.
 
     Parameters
     ----------
     data : bytes or memoryview
         The serialized message, encapsulation header included.
+    names : sequence of str, optional
+        The joint names expected (in order); any other names raise ValueError.
 
     Returns
     -------
@@ -108,18 +115,25 @@ def decode_joint_state(data):
     Raises
     ------
     ValueError
-        If the bytes are truncated or not little-endian CDR.
+        If the bytes are truncated or not little-endian CDR, or the names are not ``names``.
 
     """
     try:
-        return _decode(memoryview(data))
+        return _decode(memoryview(data), names)
     except struct.error as err:
         raise ValueError(f'truncated message: {err}') from None
 
 
-def _walk(payload):
+def _walk(payload, expected=None):
     """
     Frame id, names and array layout of a JointState payload (after the 4-byte header).
+
+    Parameters
+    ----------
+    payload : memoryview
+        The payload.
+    expected : sequence of str, optional
+        The names it must carry (checked as they are read; see ``decode_joint_state``).
 
     Returns
     -------
@@ -141,9 +155,15 @@ def _walk(payload):
     offset += _pad(offset, 4)
     (count,) = _U32.unpack_from(payload, offset)
     offset += 4
+    if count > (len(payload) - offset) // 4:  # each name takes at least its 4-byte length
+        raise ValueError(f'truncated message: {count} names in {len(payload)} bytes')
+    if expected is not None and count != len(expected):
+        raise ValueError(f'{count} names, expected {len(expected)}')
     names = []
-    for _ in range(count):
+    for k in range(count):
         name, offset = read_string(offset)
+        if expected is not None and name != expected[k]:
+            raise ValueError(f'name {k} is {name[:64]!r}, expected {expected[k]!r}')
         names.append(name)
     layout = []
     for _ in range(3):
@@ -173,12 +193,12 @@ def joint_state_layout(data):
     return [(offset + 4, n) for offset, n in _walk(memoryview(data)[4:])[2]]
 
 
-def _decode(buf):
+def _decode(buf, expected=None):
     if len(buf) < 16 or bytes(buf[:2]) != b'\x00\x01':
         raise ValueError('not a little-endian CDR message')
     payload = buf[4:]
     sec, nsec = _TIME.unpack_from(payload, 0)
-    frame_id, names, layout = _walk(payload)
+    frame_id, names, layout = _walk(payload, expected)
     arrays = [np.frombuffer(payload, '<f8', n, offset).copy() if n else np.zeros(0)
               for offset, n in layout]
     return sec * 1_000_000_000 + nsec, frame_id, names, arrays[0], arrays[1], arrays[2]
