@@ -19,7 +19,7 @@ COILS = ('A1', 'A2')
 
 
 def hostile(count, size, frame=b''):
-    """A JointState whose name count is ``count``, padded with zeros to ``size`` bytes."""
+    """Return a JointState whose name count is ``count``, padded with zeros to ``size`` bytes."""
     text = frame + b'\x00'
     head = HEADER + struct.pack('<iI', 1, 0) + struct.pack('<I', len(text)) + text
     head += b'\x00' * (-(len(head) - 4) % 4)
