@@ -12,13 +12,23 @@ cache therefore lives in a folder named after a hash of the core files the kerne
 (``_sources``): under
 ``NUMBA_CACHE_DIR`` when that is set (e.g. for a read-only install space), else next to the
 package (``amb_ros/core/__pycache__``), else in ``~/.cache/amb_ros``.
+
+numba's index files are pickles: whoever can write into the cache folder runs code in every
+process that loads it. A folder is used only when it, the folder of this source hash in it and
+each folder above them are safe (``_trusted``): the two cache folders are real folders (not
+links) owned by this user and writable by no one else, and every folder above is owned by this
+user or root and writable by no one else unless it is sticky (as ``/tmp``). A folder another
+local user created first, on shared storage for instance, is refused and the next candidate
+is tried; with none left the kernels compile without a cache, and a warning says why.
 """
 
 import ast
 import hashlib
 import os
 import shutil
+import stat
 import time
+import warnings
 from pathlib import Path
 
 import numba
@@ -104,21 +114,57 @@ def _remove_stale(base, keep):
             continue
 
 
+_OTHERS_WRITE = stat.S_IWGRP | stat.S_IWOTH
+
+
+def _untrusted(path):
+    """
+    Return why the cache folder ``path`` is not safe to load pickles from, or None.
+
+    It must be a real folder owned by this user and writable by no one else, and every folder
+    above it owned by this user or root and writable by no one else unless sticky.
+    """
+    uid = os.geteuid()
+    info = os.lstat(path)
+    if not stat.S_ISDIR(info.st_mode):
+        return f'{path} is not a folder'
+    if info.st_uid != uid:
+        return f'{path} belongs to user {info.st_uid}, not to this user ({uid})'
+    if info.st_mode & _OTHERS_WRITE:
+        return f'{path} is writable by others (mode {stat.S_IMODE(info.st_mode):o})'
+    for parent in Path(os.path.realpath(path)).parents:
+        info = os.stat(parent)
+        if info.st_uid not in (uid, 0):
+            return f'{parent} belongs to user {info.st_uid}'
+        if info.st_mode & _OTHERS_WRITE and not info.st_mode & stat.S_ISVTX:
+            return f'{parent} is writable by others and not sticky'
+    return None
+
+
 def _cache_dir():
     name = f'numba-{_source_hash()}'
     user = os.environ.get('NUMBA_CACHE_DIR')
     candidates = ([Path(user) / 'amb_ros'] if user else
                   [CORE / '__pycache__', Path.home() / '.cache' / 'amb_ros'])
+    refused = []
     for base in candidates:
         try:
-            base.mkdir(parents=True, exist_ok=True)
-            if os.access(base, os.W_OK):
-                (base / name).mkdir(exist_ok=True)
-                os.utime(base / name)  # in use: not stale for the other sources' processes
-                _remove_stale(base, name)
-                return str(base / name)
+            base.mkdir(mode=0o700, parents=True, exist_ok=True)
+            if not os.access(base, os.W_OK):
+                continue
+            (base / name).mkdir(mode=0o700, exist_ok=True)
+            why = _untrusted(base) or _untrusted(base / name)
+            if why is not None:
+                refused.append(why)
+                continue
+            os.utime(base / name)  # in use: not stale for the other sources' processes
+            _remove_stale(base, name)
+            return str(base / name)
         except OSError:
             continue
+    if refused:
+        warnings.warn(f'numba cache not used ({"; ".join(refused)}): the kernels compile '
+                      f'without a cache', RuntimeWarning, stacklevel=2)
     return None
 
 
