@@ -10,6 +10,7 @@ data is refused however long it is; stores never grow past their size whatever t
 import numpy as np
 import pytest
 
+from amb_ros.core.plants import PlantParams, make_plant
 from amb_ros.nodes.sync import (AHEAD, NEW, OLD, REPEAT, RESTART, SampleJoin, StampGate,
                                 StampStore, check_wrench, clock_is_timebase, injection_bound,
                                 window_gate, wrench_bound)
@@ -168,11 +169,13 @@ def test_window_and_clock_choice():
 
 
 def test_input_bounds():
-    bound = wrench_bound(10_000.0)
-    assert bound == 1e5 * 1e4                        # an impulse of 1e5 N s within a sample
-    assert check_wrench(np.zeros(6), bound) is None
-    assert check_wrench(np.array([0, 0, 0, 0, 0, 1e308]), bound) is not None
-    assert check_wrench(np.array([np.nan, 0, 0, 0, 0, 0]), bound) == 'wrench is not finite'
+    plant = make_plant('shaft', None, PlantParams())
+    bound = wrench_bound(plant)                      # a multiple of the force capacity
+    assert bound.shape == (plant.ndof,) and np.all(bound > 0) and np.all(bound < 1e7)
+    assert check_wrench(plant, np.zeros(6), bound) is None
+    assert check_wrench(plant, np.array([0, 0, 0, 0, 1e308, 0]), bound) is not None
+    nan = np.array([np.nan, 0, 0, 0, 0, 0])
+    assert check_wrench(plant, nan, bound) == 'wrench is not finite'
     assert injection_bound() == 1e-2
 
 

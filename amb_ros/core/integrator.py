@@ -16,6 +16,12 @@ that the contact falls between the sub-steps), is halved too (down to ``2**-MAX_
 it) and the following sub-steps grow back by doubling; a sub-step still unsound at that length
 takes the safe action (the state before it, coils emptied, rotor at rest on the bearing). A
 normal run never meets either, so its samples are unchanged; ``zoh_step`` reports the rescue.
+
+The work of a sample is bounded for every finite input: beyond one trial per sub-step, a
+sample may spend ``RESCUE_BUDGET`` RK4 trials on halvings and rescues; once they are spent, a
+sub-step that needs another takes the safe action for its rest. So a sample takes at most
+``max_trials(steps, nseg)`` RK4 steps (an input of 1e308 N included, which before sub-stepped
+for ever).
 """
 
 import numpy as np
@@ -27,6 +33,24 @@ MAX_HALVINGS = 12  # a sub-step is halved at most this often at a flux zero cros
 MAX_RESCUES = 40   # ... and this often when it is not sound (non-finite, through a stop)
 DEEP_FRACTION = 0.5  # a stop passed by more than this share of the clearance is unsound
 TOUCHED, RESCUED = 1, 2  # codes of zoh_step: touchdown; a sub-step rescued (implies touched)
+#: RK4 trials a sample may spend beyond its sub-steps (halvings, rescues, growing back): two
+#: full rescues and their zero crossings.
+RESCUE_BUDGET = 4 * (MAX_RESCUES + MAX_HALVINGS)
+
+
+def max_trials(steps, nseg=1):
+    """
+    Most RK4 steps ``zoh_step`` takes over one sample.
+
+    Parameters
+    ----------
+    steps : int
+        RK4 sub-steps of a whole sample.
+    nseg : int
+        Voltage segments of the sample (a segment takes at least one sub-step).
+
+    """
+    return int(steps) + int(nseg) + RESCUE_BUDGET
 
 
 @inline
@@ -111,10 +135,12 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work):
 
     Returns
     -------
-    int
+    code : int
         0; ``TOUCHED`` when the rotor touched the backup bearing during the sample;
         ``RESCUED`` when a sub-step was not sound (see the module text) and was sub-stepped
-        or replaced by the safe action.
+        or replaced by the safe action, or the sample spent its ``RESCUE_BUDGET``.
+    trials : int
+        RK4 steps taken (at most ``max_trials(steps, nseg)``).
 
     """
     n = x.size
@@ -124,6 +150,8 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work):
     contact_a, contact_lim = pa.contact_a, pa.contact_lim
     one_way, stops = pa.unidirectional, pa.touchdown
     touched = 0
+    trials = 0
+    spare = RESCUE_BUDGET  # trials left beyond the sub-steps themselves
     for s in range(fractions.size):
         span = fractions[s] * dt
         if span <= 0.0:
@@ -136,8 +164,17 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work):
             sub = h
             halvings = 0
             rescues = 0
+            first = True  # the sub-step's own trial is not charged to the budget
             while remaining > 0.0:
+                if not first:
+                    if spare <= 0:  # the budget is spent: the safe action for the rest
+                        _safe_state(x, d.size)
+                        touched = RESCUED
+                        break
+                    spare -= 1
+                first = False
                 sub = min(sub, remaining)
+                trials += 1
                 trial[:] = x
                 crossed = rk4_step(J, Minv, gravity, gyro, coil, model, speed, frozen, trial,
                                    v, d, sub, k1, k2, k3, k4, tmp, scratch)
@@ -167,7 +204,7 @@ def zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work):
                 sub = min(2.0 * sub, remaining) if rescues else remaining
                 halvings = 0
                 rescues = 0
-    return touched
+    return touched, trials
 
 
 @inline
@@ -281,9 +318,9 @@ class ZohStepper:
         volts = np.array([np.asarray(v, dtype=float) for _, v in segments]).reshape(
             len(segments), plant.ncoil)
         speed = plant.rotor_speed if speed is None else float(speed)
-        touched = zoh_step(plant.arrays, speed, bool(frozen), x, volts, fractions,
-                           np.asarray(d, dtype=float), self.dt, self.steps,
-                           work_buffer(plant.nx, plant.ncoil))
+        touched, _trials = zoh_step(plant.arrays, speed, bool(frozen), x, volts, fractions,
+                                    np.asarray(d, dtype=float), self.dt, self.steps,
+                                    work_buffer(plant.nx, plant.ncoil))
         return x, bool(touched)
 
 

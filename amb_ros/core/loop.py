@@ -121,7 +121,7 @@ def run_stretch(plant, est, ctl, dt, t0, active, reset_active, v_prev, has_v, no
                 o_shadow[r, j, c] = shadow[j, c]
         o_slot[r] = active
         o_fallback[r] = fell_back
-        touched, saturated = advance(
+        touched, saturated, _trials = advance(
             pa, plant.speed, plant.amplifier, plant.v_max, plant.delay, x, command, pending,
             disturbance[k], dt, plant.steps, plant.volts, plant.fractions, plant.work)
         o_touchdown[r] = touched

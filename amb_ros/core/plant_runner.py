@@ -89,6 +89,8 @@ def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, step
     saturated : bool
         The amplifier limited the command (``v_max``, or ``V_PHYSICAL`` / ``F_PHYSICAL``
         when unlimited), or the command was not finite (then 0 is applied).
+    trials : int
+        RK4 steps taken (bounded: ``integrator.max_trials``).
 
     """
     nc = command.size
@@ -130,8 +132,8 @@ def advance(pa, speed, amplifier, v_max, delay, x, command, pending, d, dt, step
             volts[0, c] = v
         fractions[0] = 1.0
         fractions[1:] = 0.0
-    touched = zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work)
-    return touched, saturated
+    touched, trials = zoh_step(pa, speed, frozen, x, volts, fractions, d, dt, steps, work)
+    return touched, saturated, trials
 
 
 class PlantRunner(Staged):
@@ -159,6 +161,7 @@ class PlantRunner(Staged):
         self.saturated = False
         self.rescued = False      # the last sample needed a rescued sub-step (integrator)
         self.rescues = 0
+        self.trials = 0           # RK4 steps of the last sample (integrator.max_trials)
         self.injection = np.zeros(plant.ndof)
         self.sensors = SensorModel(plant, plant.options)
         self._use(plant)
@@ -264,7 +267,7 @@ class PlantRunner(Staged):
         d = (plant.wrench_to_generalized(*wrench) if wrench is not None
              else np.zeros(plant.ndof))
         o = self.options
-        code, self.saturated = advance(
+        code, self.saturated, self.trials = advance(
             plant.arrays, self.speed, self.amplifier, float(o.v_max),
             bool(o.computation_delay), self.x, command, self.pending_command,
             np.asarray(d, dtype=float), self.dt, self.steps, self.volts, self.fractions,

@@ -17,12 +17,16 @@ and, with a recorder expected, every subscriber of the plant's topics that the g
 logging what is missing every 2 s; realtime starts anyway after ``START_WAIT_S``. So a
 recorder started first records every sample from the first.
 
-Hostile input: voltages beyond ``voltage_bound``, wrenches beyond ``sync.wrench_bound`` and
-sensor injections beyond ``sync.injection_bound`` are refused and counted; stamps ahead of the
-present sample or older than the last accepted are refused and counted; the stores by stamp
-are bounded. A sub-step the integrator had to rescue (an input or rate so large that the
-state would not be finite or would pass the backup bearing) reports ERROR on
-``/diagnostics``; the rotor is then held by the backup bearing.
+Hostile input: voltages beyond ``voltage_bound``, wrenches beyond ``sync.wrench_bound`` (a
+multiple of the rig's own force capacity) and sensor injections beyond
+``sync.injection_bound`` are refused and counted; stamps ahead of the present sample or older
+than the last accepted are refused and counted; the stores by stamp are bounded. A wrench or
+an injection expires as a voltage does: held for ``watchdog_ms`` at most (wall time in
+realtime, rig time in lockstep), then the plant goes on without it (``inputs_expired``). A
+sub-step the integrator had to rescue (an input or rate so large that the state would not be
+finite or would pass the backup bearing) reports ERROR on ``/diagnostics``; the rotor is then
+held by the backup bearing. The integrator's work per sample is bounded for any finite input
+(``integrator.max_trials``).
 """
 
 import time
@@ -41,8 +45,8 @@ from ..core.bag import topics as T
 from ..core.plant_runner import PlantRunner
 from ..core.plants import PlantParams
 from ..core.wire import ClockWire, JointWire, WrenchWire
-from .sync import (ACCEPTED, AHEAD_SAMPLES, REPEAT, StampStore, injection_bound, window_gate,
-                   wrench_bound)
+from .sync import (ACCEPTED, AHEAD_SAMPLES, REPEAT, HeldInput, StampStore, check_wrench,
+                   injection_bound, window_gate, wrench_bound)
 
 START_WAIT_S = 10.0   # realtime: longest wait for the peers before the first sample [s]
 START_SETTLE_S = 1.0  # every peer matched this long before the first sample [s]
@@ -54,7 +58,7 @@ class PlantNode(AmbNode):
     def __init__(self):
         super().__init__('plant', ('stale', 'deadline_misses', 'touchdowns', 'saturated',
                                    'watchdog_trips', 'stamp_ahead', 'stamp_backwards',
-                                   'rescued_steps'))
+                                   'rescued_steps', 'inputs_expired'))
         model, rate, self.timing = declare_structural(self, clock_source=True)
         options = PlantParams.from_dict(declare_params(self, PlantParams))
         self.plant = declare_rig(self, model, options)
@@ -86,7 +90,7 @@ class PlantNode(AmbNode):
                 'effort': (-self.voltage_bound, self.voltage_bound)}),
             T.SENSOR_INJECTION: JointWire(T.SENSOR_INJECTION, plant.DOFS, frame,
                                           {'position': (-bound, bound)}),
-            T.DISTURBANCE: WrenchWire(frame, wrench_bound(rate)),
+            T.DISTURBANCE: WrenchWire(frame),  # finite; its effect is bounded below
             T.FLUX: JointWire(T.FLUX, plant.COILS, frame),
         }
         period_ns = self.runner.period_ns
@@ -98,9 +102,12 @@ class PlantNode(AmbNode):
         self.flux_stamp = -1         # lockstep: the latest flux estimate's stamp
         self.last_valid = time.monotonic()
         self.tripped = False
+        self.wrench_bound = wrench_bound(self.plant)
         self.wrench = None
         self.wrenches, self.injections = StampStore(), StampStore()  # lockstep: by stamp
         self.injection = np.zeros(self.plant.ndof)
+        watchdog = options.watchdog_ms * 1e-3
+        self.held = {'disturbance': HeldInput(watchdog), 'sensor_injection': HeldInput(watchdog)}
         self.cached = None
         self.clock_sent = None  # lockstep: the stamp /clock was last published for [ns]
         self.start_ns = 0
@@ -164,10 +171,14 @@ class PlantNode(AmbNode):
         if taken is None:
             return
         stamp, values = taken
+        why = check_wrench(self.plant, values, self.wrench_bound)
+        if why is not None:
+            self.reject('disturbance', why)
+            return
         if not self.input_stamp_ok('disturbance', stamp):
             return
         if self.timing == 'realtime':
-            self.wrench = (values[:3], values[3:])
+            self.held['disturbance'].put((values[:3], values[3:]), time.monotonic())
             return
         self.wrenches.put(stamp, (values[:3], values[3:]))
         self.check_disturbance()
@@ -186,7 +197,7 @@ class PlantNode(AmbNode):
         if not self.input_stamp_ok('sensor_injection', stamp):
             return
         if self.timing == 'realtime':
-            self.injection = values
+            self.held['sensor_injection'].put(values, time.monotonic())
             return
         self.injections.put(stamp, values)
         self.check_disturbance()
@@ -263,6 +274,16 @@ class PlantNode(AmbNode):
             self.publish_clock()
         self.pub_rotor.publish(rotor)
         self.pub_coils.publish(coils)
+
+    def hold_inputs(self, now_s):
+        """Take the held wrench and injection at ``now_s`` [s]; expired ones are dropped."""
+        timeout = self.runner.options.watchdog_ms * 1e-3  # as the voltage's watchdog
+        for held in self.held.values():
+            held.timeout_s = timeout
+        self.wrench = self.held['disturbance'].get(now_s)
+        injection = self.held['sensor_injection'].get(now_s)
+        self.injection = np.zeros(self.plant.ndof) if injection is None else injection
+        self.counts['inputs_expired'] = sum(h.expired for h in self.held.values())
 
     def advance(self, command):
         """Integrate to the next sample."""
@@ -362,6 +383,7 @@ class PlantNode(AmbNode):
                 self.counts['watchdog_trips'] += 1
                 self.get_logger().warn('no valid voltage: watchdog de-energizes the coils')
             command = None
+        self.hold_inputs(now)
         self.advance(command)
         self.publish_sample()
 
@@ -422,11 +444,12 @@ class PlantNode(AmbNode):
     def lockstep_measure(self):
         ns = self.sample_stamp()
         if ns in self.wrenches:
-            self.wrench = self.wrenches.pop(ns)
+            self.held['disturbance'].put(self.wrenches.pop(ns), ns * 1e-9)
         if ns in self.injections:
-            self.injection = self.injections.pop(ns)
+            self.held['sensor_injection'].put(self.injections.pop(ns), ns * 1e-9)
         for store in (self.wrenches, self.injections):
             store.discard(lambda s: s < ns)
+        self.hold_inputs(ns * 1e-9)  # a missing sample holds the last, watchdog_ms at most
         self.state = 'wait_voltage'
         self.publish_sample(clock=self.clock_sent != ns)
         if self.answered():  # already

@@ -328,16 +328,19 @@ def clock_is_timebase(timing, use_sim_time):
     return (timing == 'realtime') != bool(use_sim_time)
 
 
-def wrench_bound(rate_hz, amplitude_max=None):
-    """
-    Largest |force| [N] or |torque| [N m] accepted on ``disturbance`` at ``rate_hz`` [Hz].
+#: A wrench is refused when it pushes a DOF harder than this multiple of the rig's own force
+#: capacity (``Plant.force_capacity``: every magnet at the flux no iron carries).
+WRENCH_MARGIN = 10.0
 
-    The largest the disturbance node can be asked for: an impulse of the largest amplitude
-    (``DisturbanceParams.amplitude``, N s) delivered within one sample.
+
+def wrench_bound(plant):
     """
-    if amplitude_max is None:
-        amplitude_max = _spec_high('amplitude')
-    return float(amplitude_max) * max(1.0, float(rate_hz))
+    Largest generalized disturbance accepted per DOF [N or N m], shape (ndof,).
+
+    ``WRENCH_MARGIN`` times what the rig's magnets can push at most: a wrench beyond it is no
+    physical load of this rig, and the integrator's work grows with it.
+    """
+    return WRENCH_MARGIN * np.asarray(plant.force_capacity(), dtype=float)
 
 
 def injection_bound():
@@ -353,21 +356,61 @@ def _spec_high(name):
     raise KeyError(name)
 
 
-def check_wrench(values, bound):
+def check_wrench(plant, values, bound):
     """
     Return the reason a wrench ``[fx, fy, fz, tx, ty, tz]`` is refused, or None.
 
     Parameters
     ----------
+    plant : Plant
+        The rig (its map of a wrench onto the DOFs).
     values : ndarray, shape (6,)
-        Force [N] and torque [N m].
-    bound : float
-        Largest magnitude of a component (``wrench_bound``).
+        Force [N] and torque [N m] in the rig frame.
+    bound : ndarray, shape (ndof,)
+        Largest generalized disturbance per DOF (``wrench_bound``) [N or N m].
 
     """
-    largest = np.abs(values).max()
-    if not np.isfinite(largest):
+    values = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(values)):
         return 'wrench is not finite'
-    if largest > bound:
-        return f'wrench component {largest:g} outside [-{bound:g}, {bound:g}]'
+    with np.errstate(all='ignore'):
+        d = np.abs(plant.wrench_to_generalized(values[:3], values[3:]))
+    over = ~(d <= bound)  # NaN (inf - inf in the map) is over as well
+    if over.any():
+        j = int(np.argmax(over))
+        return (f'wrench pushes {plant.DOFS[j]} with {d[j]:g}, beyond {bound[j]:g} '
+                f'({WRENCH_MARGIN:g} times the rig\'s force capacity)')
     return None
+
+
+class HeldInput:
+    """
+    The latest value of an input the plant holds between samples, for at most ``timeout_s``.
+
+    As a voltage has its watchdog: a wrench or a sensor injection that is not renewed within
+    ``timeout_s`` (the plant's ``watchdog_ms``) expires, and the plant goes on without it; each
+    expiry is counted. The clock is the caller's (wall time in realtime, rig time in lockstep).
+
+    Parameters
+    ----------
+    timeout_s : float
+        Longest hold [s].
+
+    """
+
+    def __init__(self, timeout_s):
+        self.timeout_s = float(timeout_s)
+        self.value = None
+        self.since = None
+        self.expired = 0
+
+    def put(self, value, now_s):
+        """Hold ``value`` from ``now_s`` [s] on."""
+        self.value, self.since = value, float(now_s)
+
+    def get(self, now_s):
+        """Return the value held at ``now_s`` [s], or None once it expired (counted)."""
+        if self.value is not None and now_s - self.since > self.timeout_s:
+            self.value = None
+            self.expired += 1
+        return self.value

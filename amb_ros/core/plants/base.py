@@ -18,6 +18,9 @@ from . import kernels as K
 from ..params import Params, param
 
 MU0 = K.MU0  # permeability of free space [H/m]
+#: Flux density no magnet iron carries [T] (the top of ``b_sat``'s range): the rig's capacities
+#: (``Plant.force_capacity``, ``Plant.current_capacity``) are those of every coil at it.
+B_CEILING = 5.0
 
 
 def _coil_map(kernel, arrays, a, b):
@@ -171,6 +174,31 @@ class Plant:
             inductance = inductance * (2.0 * g + self.g_iron) / (
                 2.0 * g + self.g_iron + self.sat_gap)
         return float(np.max(self.R / inductance))
+
+    # -- capacities: the physical bounds of what the rig's magnets can do --------------------
+    def flux_capacity(self):
+        """Flux of each coil at ``B_CEILING`` over its pole area [Wb], shape (ncoil,)."""
+        return B_CEILING * np.asarray(self.area, dtype=float)
+
+    def force_capacity(self):
+        """
+        Return the largest magnetic force on each DOF [N or N m], shape (ndof,).
+
+        Every coil at ``B_CEILING`` pulling (``phi^2 / (mu0 A)``, Baloh et al. (5)), mapped
+        onto the DOFs through the gap Jacobian: ``|J|^T F``.
+        """
+        phi = self.flux_capacity()
+        return np.abs(self.J).T @ (phi * phi / (MU0 * np.asarray(self.area, dtype=float)))
+
+    def current_capacity(self):
+        """
+        Return the current of each coil at ``B_CEILING`` across its widest gap [A], (ncoil,).
+
+        No coil of the rig carries more while its iron can still make flux; the rig's own
+        current map (saturation included when ``b_sat`` is set).
+        """
+        widest = np.maximum(self.gap_max, self.gap_min)
+        return np.abs(self.current(widest, self.flux_capacity()))
 
     # -- mechanics -------------------------------------------------------------------------
     def gaps(self, q):
