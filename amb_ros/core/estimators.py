@@ -8,6 +8,10 @@ Flux estimators: coil flux from measured current and gap, optionally blended wit
   the last sample, then pulled towards the algebraic value with crossover ``crossover``
   [rad/s]: ``phi <- phi + (1 - exp(-w Te)) (phi_alg - phi)``. Below the crossover the estimate
   follows the algebraic map (no drift), above it Faraday's law (no sensor noise).
+
+The maps are evaluated at the measured gap held at the rig's stop (no rotor comes closer to a
+magnet than its backup bearing lets it), so no accepted gap, however small, makes a flux or a
+force that is not finite.
 """
 
 from dataclasses import dataclass
@@ -17,7 +21,7 @@ import numpy as np
 from .changes import Staged
 from .jit import inline
 from .params import Params, param
-from .plants.kernels import INV_N, R_COIL, flux_of, force_of
+from .plants.kernels import GAP_STOP, INV_N, R_COIL, flux_of, force_of
 from .signals import FluxEstimate
 
 
@@ -62,7 +66,8 @@ def estimate(pa, blended, blend, dt, state, gaps, currents, v_applied, has_v, fl
     propagate = blended and has_v and state[2 * nc] > 0.0
     coil, model = pa.coil, pa.model
     for c in range(nc):
-        phi_alg = flux_of(coil, model, c, gaps[c], currents[c])
+        g = max(gaps[c], coil[GAP_STOP, c])  # closer than the stop: sensor noise, or hostile
+        phi_alg = flux_of(coil, model, c, g, currents[c])
         if propagate:
             i_mid = 0.5 * (state[nc + c] + currents[c])
             predicted = state[c] + dt * (v_applied[c] - coil[R_COIL, c] * i_mid) * coil[INV_N, c]
@@ -70,7 +75,7 @@ def estimate(pa, blended, blend, dt, state, gaps, currents, v_applied, has_v, fl
         else:
             phi = phi_alg
         flux[c] = phi
-        force[c] = force_of(coil, model, c, gaps[c], phi)
+        force[c] = force_of(coil, model, c, g, phi)
         state[c] = phi
         state[nc + c] = currents[c]
     state[2 * nc] = 1.0

@@ -7,6 +7,7 @@ checks what it takes without building message objects.
 
 import os
 
+import numpy as np
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..core.bag import topics as T
@@ -42,11 +43,28 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 
 #: Physical range of a measured air gap [m]: positive, and below a metre on any rig.
 GAP_RANGE = (0.0, 1.0)
+#: Physical range of a measured gap rate [m/s]: faster than any rotor moves within its
+#: clearance (the range of the plant's ``initial_velocity``).
+GAP_RATE_RANGE = (-1e4, 1e4)
+#: Sensor currents are accepted up to this multiple of the rig's current capacity
+#: (``Plant.current_capacity``: every coil at the flux no iron carries, across its widest gap;
+#: the margin covers saturated iron, which needs more current for the same flux, and noise).
+CURRENT_MARGIN = 10.0
+
+
+def current_range(plant):
+    """Physical range of a measured coil current of ``plant``'s rig [A]."""
+    largest = CURRENT_MARGIN * float(np.max(plant.current_capacity()))
+    return (-largest, largest)
 
 
 def sensor_wire(plant):
     """
-    Codec of the ``sensors`` topic of ``plant``'s rig: gaps within ``GAP_RANGE``, all finite.
+    Codec of the ``sensors`` topic of ``plant``'s rig: every value physically bounded.
+
+    Gaps within ``GAP_RANGE``, gap rates within ``GAP_RATE_RANGE``, currents within
+    ``current_range(plant)``: no accepted sample makes an estimated flux or force that is not
+    finite (a current of 1e300 poisoned the blended estimate for seconds).
 
     Parameters
     ----------
@@ -54,4 +72,6 @@ def sensor_wire(plant):
         The node's model of the rig (coil names, rig name as frame).
 
     """
-    return JointWire(T.SENSORS, plant.COILS, plant.NAME, {'position': GAP_RANGE})
+    return JointWire(T.SENSORS, plant.COILS, plant.NAME,
+                     {'position': GAP_RANGE, 'velocity': GAP_RATE_RANGE,
+                      'effort': current_range(plant)})
