@@ -7,7 +7,9 @@ chosen by ``law``, 1 the ``fallback_law``, 2.. the ``shadow_laws``; one compiled
 speed) is prepared first (the new laws are built and configured, refused with the reason if
 that fails) and applied at the top of the next sample; a switched-in law is reset to that
 sample (bumpless) by the kernel. A non-finite or out-of-range output hands over to the
-fallback law (reset to the sample) for good, and the event is counted.
+fallback law (reset to the sample) for good, and the event is counted once. An output of the
+fallback law itself that is not sane is replaced by 0 (the fallback is reset to the sample, to
+start afresh on the next): that is counted as a zeroed sample, not as another hand-over.
 """
 
 from dataclasses import dataclass
@@ -88,7 +90,10 @@ def control(pa, kinds, p_all, p_off, s_all, s_off, active, reset_active, t, dt, 
     active : int
         The slot driving the coils after this sample.
     fell_back : bool
-        The output was not sane and the fallback took over.
+        The driving law's output was not sane and the fallback took over (once: not when
+        the fallback already drove the coils).
+    zeroed : bool
+        Not even the fallback's output (reset to the sample) was sane: 0 is commanded.
 
     """
     a = active
@@ -99,8 +104,9 @@ def control(pa, kinds, p_all, p_off, s_all, s_off, active, reset_active, t, dt, 
     law_compute(kinds[a], pa, p_all[p_off[a]:p_off[a + 1]], s_all[s_off[a]:s_off[a + 1]], t,
                 dt, gaps, rates, currents, flux, ref, out, info)
     fell_back = False
+    zeroed = False
     if not _sane(out, limit):
-        fell_back = True
+        fell_back = a != FALLBACK
         a = FALLBACK
         p, s = p_all[p_off[a]:p_off[a + 1]], s_all[s_off[a]:s_off[a + 1]]
         law_reset(kinds[a], pa, p, s, gaps, rates, currents, flux, ref, True)
@@ -108,13 +114,14 @@ def control(pa, kinds, p_all, p_off, s_all, s_off, active, reset_active, t, dt, 
         law_compute(kinds[a], pa, p, s, t, dt, gaps, rates, currents, flux, ref, out, info)
         if not _sane(out, limit):
             out[:] = 0.0
+            zeroed = True
     if kinds.size <= 2:
-        return a, fell_back
+        return a, fell_back, zeroed
     scratch = np.zeros(info.size)
     for j in range(2, kinds.size):
         law_compute(kinds[j], pa, p_all[p_off[j]:p_off[j + 1]], s_all[s_off[j]:s_off[j + 1]],
                     t, dt, gaps, rates, currents, flux, ref, shadow_out[j - 2], scratch)
-    return a, fell_back
+    return a, fell_back, zeroed
 
 
 @dataclass
@@ -282,7 +289,9 @@ class ControllerCore(Staged):
         ndarray, shape (ncoil,)
             Coil voltages [V] (forces [N] for an ideal-actuator law).
         dict
-            The active law's info (``STATE``) plus ``law`` and ``fallback``.
+            The active law's info (``STATE``) plus ``law``, ``fallback`` (the hand-over to
+            the fallback law happened at this sample) and ``zeroed`` (0 was commanded: not
+            even the fallback's output was sane).
         dict of str to ndarray
             What each shadow law would have commanded.
 
@@ -294,7 +303,7 @@ class ControllerCore(Staged):
         out, info = np.empty(nc), np.zeros(NINFO)
         phi = flux.flux if flux is not None else np.zeros(nc)
         with np.errstate(all='ignore'):
-            self.active, fell_back = control(
+            self.active, fell_back, zeroed = control(
                 self.plant.arrays, self.kinds, self.p_all, self.p_off, self.s_all, self.s_off,
                 self.active, self.reset_active, float(t), float(self.dt),
                 np.asarray(meas.gaps, dtype=float), np.asarray(meas.gap_rates, dtype=float),
@@ -305,7 +314,8 @@ class ControllerCore(Staged):
         self.fallbacks += int(fell_back)
         law = self.law
         shadow = {s.NAME: self.shadow_out[j].copy() for j, s in enumerate(self.slots[2:])}
-        details = dict(zip(law.STATE, info.tolist()), law=law.NAME, fallback=bool(fell_back))
+        details = dict(zip(law.STATE, info.tolist()), law=law.NAME, fallback=bool(fell_back),
+                       zeroed=bool(zeroed))
         return out, details, shadow
 
 

@@ -103,7 +103,7 @@ def run_stretch(plant, est, ctl, dt, t0, active, reset_active, v_prev, has_v, no
         plant_outputs(pa, x, force, q_force)
         estimate(est.arrays, est.blended, est.blend, dt, est.state, gaps, currents, v_prev,
                  has_v or k > 0, flux_est, force_est)
-        active, fell_back = control(
+        active, fell_back, _zeroed = control(
             ctl.arrays, ctl.kinds, ctl.p_all, ctl.p_off, ctl.s_all, ctl.s_off, active,
             reset_active and k == 0, t, dt, gaps, rates, currents, flux_est, refs[k],
             ctl.limit, command, info, shadow)

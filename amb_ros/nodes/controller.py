@@ -33,7 +33,7 @@ class ControllerNode(AmbNode):
     """The controller node."""
 
     def __init__(self):
-        super().__init__('controller', ('samples', 'fallbacks', 'switches'))
+        super().__init__('controller', ('samples', 'fallbacks', 'zeroed', 'switches'))
         model, rate, self.timing = declare_structural(self)
         self.plant = declare_rig(self, model)
         params = ControllerParams.from_dict(declare_params(self, ControllerParams))
@@ -159,7 +159,12 @@ class ControllerNode(AmbNode):
         if info['fallback']:
             self.counts['fallbacks'] += 1
             self.get_logger().error(f'law {before} gave a bad output: fell back to '
-                                    f'{core.law.NAME}')
+                                    f'{core.law.NAME}', throttle_duration_sec=1.0)
+        if info['zeroed']:  # every sample while it lasts: the log at most once a second
+            self.counts['zeroed'] += 1
+            self.get_logger().error(f'the fallback law {core.law.NAME} gave a bad output too: '
+                                    f'0 commanded ({self.counts["zeroed"]} samples)',
+                                    throttle_duration_sec=1.0)
         if switching or core.law.NAME != before:
             self.counts['switches'] += int(switching)
             if core.law.NAME != before:
@@ -177,6 +182,8 @@ class ControllerNode(AmbNode):
                       loop_rate_hz=round(self.rate.rate(), 1),
                       active_law=self.core.law.NAME,
                       shadow_laws=','.join(self.core.shadows))
+        if self.counts['zeroed']:
+            return 2, 'fallback law output out of range: 0 commanded', values
         level = 1 if self.counts['fallbacks'] else 0
         return level, 'fallback law active' if level else 'ok', values
 
