@@ -180,3 +180,11 @@ def test_the_work_per_sample_is_bounded_for_every_finite_input(model, rate, ampl
         assert runner.trials <= bound, (size, runner.trials, bound)
     assert worst > runner.steps      # the hostile inputs did need the rescue
     assert bound - runner.steps - nseg == RESCUE_BUDGET
+
+
+def test_amb_bench_times_the_worst_case():
+    """``amb bench --only worst``: the worst sample within its bound, timed (values vary)."""
+    from amb_ros.tools.bench_worst import worst_case
+    r = worst_case('ball', 500.0, 1)
+    assert r['steps'] < r['trials'] <= r['bound'] == max_trials(r['steps'])
+    assert r['normal_us'] > 0 and r['accepted_us'] > 0 and r['worst_us'] > 0

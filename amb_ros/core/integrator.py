@@ -33,9 +33,10 @@ MAX_HALVINGS = 12  # a sub-step is halved at most this often at a flux zero cros
 MAX_RESCUES = 40   # ... and this often when it is not sound (non-finite, through a stop)
 DEEP_FRACTION = 0.5  # a stop passed by more than this share of the clearance is unsound
 TOUCHED, RESCUED = 1, 2  # codes of zoh_step: touchdown; a sub-step rescued (implies touched)
-#: RK4 trials a sample may spend beyond its sub-steps (halvings, rescues, growing back): two
-#: full rescues and their zero crossings.
-RESCUE_BUDGET = 4 * (MAX_RESCUES + MAX_HALVINGS)
+#: RK4 trials a sample may spend beyond its sub-steps (halvings, rescues, growing back): one
+#: rescue down to the shortest sub-step and back, with its zero crossings. An impact needs a
+#: few (a touchdown at 10 m/s in a 100 Hz sample: about ten halvings and as many doublings).
+RESCUE_BUDGET = 2 * (MAX_RESCUES + MAX_HALVINGS)
 
 
 def max_trials(steps, nseg=1):

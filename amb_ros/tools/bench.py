@@ -15,7 +15,8 @@ achieved rate, stale fraction and latency at 500 Hz, 1 kHz, 2 kHz beside the flo
 ``levitate`` (the realtime scenario ``beam_pid_1khz`` for 60 s: rate, stale fraction, margin to
 the backup stops), ``soak`` (the network in realtime for 10 minutes, 1 with ``--quick``,
 ``AMB_SOAK_MINUTES`` to choose: the resident memory slope of every node, from
-``/proc/PID/status``).
+``/proc/PID/status``), ``worst`` (the plant step under the worst finite input against the
+normal step, ``bench_worst``).
 """
 
 import contextlib
@@ -570,4 +571,7 @@ def main(args):
         bench_levitate(args.quick)
     if 'soak' in sections:
         bench_soak(args.quick)
+    if 'worst' in sections:
+        from .bench_worst import bench_worst
+        bench_worst(20 if args.quick else 200)
     return 0

@@ -357,7 +357,7 @@ def build_parser():
     p.add_argument('--quick', action='store_true', help='shorter runs')
     p.add_argument('--only', action='append', default=[],
                    help='sections: sim, laws, bag, analyze, network (default: these); '
-                        'levitate, soak')
+                        'levitate, soak, worst')
     p.set_defaults(func=cmd_bench)
     from .sensitivity import add_parser as add_sensitivity
     add_sensitivity(sub)
