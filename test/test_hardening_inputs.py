@@ -186,6 +186,39 @@ def test_one_future_sensor_sample_does_not_stop_the_loop(tmp_path):
         net.close()
 
 
+@pytest.mark.network
+def test_a_burst_of_old_sensor_samples_does_not_take_the_timeline_over(tmp_path):
+    """
+    A bag's burst onto a running lockstep loop: 30 consecutive older ``sensors`` samples.
+
+    Before: the third was followed as a plant restart, and once the live loop was more than
+    the window (1 s) past the burst every live sample was refused as ahead: the plant timed
+    out. Now each is refused as old and the run completes.
+    """
+    steps = 2500
+    net = Network(tmp_path, 'beam_pid', LOCKSTEP, duration=steps / RATE, domain=1)
+    peer = Peer(net.domain)
+    try:
+        assert wait_for(lambda: peer.count('/controller', 'samples') > 1200, START,
+                        spin=peer.spin), peer.diagnostics
+        assert wait_for(lambda: peer.pubs['sensors'].get_subscription_count() >= 3, 30,
+                        spin=peer.spin)
+        for k in range(30):
+            peer.joint('sensors', k * 10**6, ('A1', 'A2'), **BEAM_SENSORS)
+        code = None
+        deadline = time.monotonic() + 120
+        while code is None and time.monotonic() < deadline:
+            peer.spin(0.1)
+            code = net.processes['plant'].poll()
+        assert code == 0, (code, net.log('plant')[-2000:], net.log('controller')[-2000:])
+        for node in ('controller', 'flux_estimator'):
+            assert 'refused (old' in net.log(node), node
+            assert 'restart followed' not in net.log(node), node
+    finally:
+        peer.close()
+        net.close()
+
+
 def test_a_restarted_lockstep_plant_is_followed(tmp_path):
     """Case 1: a second lockstep plant (stamps from 0 again) runs to its end as the first."""
     steps = 300
@@ -278,6 +311,44 @@ def test_huge_wrench_injection_and_voltage_are_refused(tmp_path):
         assert all(np.all(np.isfinite(m.position)) for m in peer.flux)
         assert peer.count('/plant', 'rejected') >= rejected + 6, peer.diagnostics['/plant']
         assert peer.count('/flux_estimator', 'rejected') >= 3, peer.diagnostics
+    finally:
+        peer.close()
+        net.close()
+
+
+@pytest.mark.network
+def test_a_wrench_beyond_the_rig_is_refused_and_one_within_expires(tmp_path):
+    """
+    Realtime: a torque of 1e5 N m on the beam (40 times its force capacity), then one of 10 N m.
+
+    Before: both were taken (the bound was 1e5 N s x rate, 5e7 N at 500 Hz) and the last
+    one was held for ever. Now the first is refused, the second expires after
+    ``watchdog_ms`` (counted), and the rotor stays within its bearing.
+    """
+    net = Network(tmp_path, 'beam_pid', REALTIME, 'realtime', domain=2)
+    peer = Peer(net.domain)
+    try:
+        assert wait_for(lambda: peer.count('/controller', 'samples') > 200, START,
+                        spin=peer.spin), peer.diagnostics
+        assert wait_for(lambda: peer.pubs['disturbance'].get_subscription_count() >= 2, 30,
+                        spin=peer.spin)
+        net.kill('disturbance')  # its own zero wrench would renew the one held
+        rejected = peer.count('/plant', 'rejected')
+        for torque in (1e5, 10.0):
+            now = peer.now_ns()
+            wrench = WrenchStamped()
+            wrench.header.stamp.sec, wrench.header.stamp.nanosec = now // 10**9, now % 10**9
+            wrench.header.frame_id = 'beam'
+            wrench.wrench.torque.z = wrench.wrench.torque.y = wrench.wrench.torque.x = torque
+            peer.pubs['disturbance'].publish(wrench)
+            peer.spin(0.05)
+        assert wait_for(lambda: peer.count('/plant', 'inputs_expired') >= 1, 10,
+                        spin=peer.spin), peer.diagnostics.get('/plant')
+        assert peer.count('/plant', 'rejected') >= rejected + 1, peer.diagnostics['/plant']
+        peer.rotor.clear()
+        peer.spin(1.0)
+        positions = np.array([m.position for m in peer.rotor])
+        assert positions.size and np.all(np.abs(positions) < 0.0081)
     finally:
         peer.close()
         net.close()
