@@ -9,9 +9,7 @@ lockstep with sim time), its clock:
 - a stamp more than ``ahead`` samples beyond the present is refused and counted
   (``stamp_ahead``): a bag played onto a live network, a wrong clock;
 - a stamp older than the last one accepted is refused and counted (``stamp_backwards``),
-  unless it starts a new timeline: a plant restart (stamps from 0 again) is followed when the
-  receiver's own clock went back with it, or after ``follow`` consistent samples of the new
-  timeline with no sample of the old one in between (``restarts``);
+  unless the sender's clock really restarted (``restarts``, see ``StampGate``);
 - the stamp accepted last, seen again, is a resend (the lockstep plant repeats a sample whose
   answer it has not received).
 
@@ -33,7 +31,8 @@ AHEAD_SAMPLES = 4
 #: off the critical path (the estimator under a law that needs no flux) lags the loop and its
 #: shallow input queue drops samples, so its next sample may lie tens of samples ahead.
 LOCKSTEP_SLACK_NS = 1_000_000_000
-#: Consistent samples of a new, older timeline after which it is followed (a restart).
+#: Copies of the same older stamp in a row after which its timeline is followed (a restart
+#: of a lockstep sender, which resends its first sample until it is answered).
 FOLLOW_SAMPLES = 3
 #: Realtime: how far a stamp may lie ahead of the receiver's wall clock [ns] (clock offsets
 #: between hosts, scheduling).
@@ -52,6 +51,22 @@ class StampGate:
     """
     Accept or refuse the stamps of one input stream.
 
+    A timeline is followed back (``RESTART``) only when the sender's clock really restarted,
+    which the gate tells from a burst of old data (a bag played onto the live graph, a player
+    sending every due message of its tick at once) as follows:
+
+    - where the receiver's clock is the stamps' timebase (``now_ns``: wall time in realtime,
+      ``/clock`` on sim time), a new timeline lies at the receiver's present: it is followed
+      at once when that clock went back with it (beyond the window), and never when the stamp
+      lies outside the window around the clock. A realtime sender's clock never goes back,
+      so old data is refused for good;
+    - otherwise (and for a restart shorter than the window), a restarted sender is a lockstep
+      plant: it waits for the answer to its first sample and resends that same stamp until it
+      gets one. ``follow`` copies of one older stamp in a row, with no sample of the present
+      timeline between them, are that restart. Old data runs on (0, P, 2P, ... without waiting
+      for an answer) and is refused sample by sample however long the burst, while the
+      present timeline goes on being accepted.
+
     Parameters
     ----------
     period_ns : int
@@ -59,7 +74,7 @@ class StampGate:
     ahead : int
         Samples a stamp may lie beyond the present.
     follow : int
-        Consistent samples of an older timeline after which it is followed.
+        Copies of one older stamp in a row after which its timeline is followed.
     slack_ns : int
         Least window beyond the present [ns] (realtime clock offsets).
 
@@ -125,13 +140,16 @@ class StampGate:
         return OLD
 
     def _restarted(self, stamp, now_ns):
-        """Tell whether an older stamp starts a new timeline (see the module text)."""
-        if (now_ns is not None and self.last - now_ns > self.window_ns
-                and abs(stamp - now_ns) <= self.window_ns):
-            return True  # the receiver's own clock went back with the stamps
+        """Tell whether an older stamp starts a new timeline (see the class text)."""
+        if now_ns is not None:
+            if abs(stamp - now_ns) > self.window_ns:
+                self.candidate.clear()
+                return False  # a new timeline starts at the receiver's present
+            if self.last - now_ns > self.window_ns:
+                return True   # the receiver's own clock went back with the stamps
         c = self.candidate
-        if c and (stamp < c[-1] or stamp - c[-1] > self.window_ns):
-            c.clear()   # not a continuation of the candidate timeline: start over
+        if c and stamp != c[-1]:
+            c.clear()   # not a resend of the candidate's first sample: start over
         c.append(stamp)
         return len(c) >= self.follow
 
@@ -310,16 +328,19 @@ def clock_is_timebase(timing, use_sim_time):
     return (timing == 'realtime') != bool(use_sim_time)
 
 
-def wrench_bound(rate_hz, amplitude_max=None):
-    """
-    Largest |force| [N] or |torque| [N m] accepted on ``disturbance`` at ``rate_hz`` [Hz].
+#: A wrench is refused when it pushes a DOF harder than this multiple of the rig's own force
+#: capacity (``Plant.force_capacity``: every magnet at the flux no iron carries).
+WRENCH_MARGIN = 10.0
 
-    The largest the disturbance node can be asked for: an impulse of the largest amplitude
-    (``DisturbanceParams.amplitude``, N s) delivered within one sample.
+
+def wrench_bound(plant):
     """
-    if amplitude_max is None:
-        amplitude_max = _spec_high('amplitude')
-    return float(amplitude_max) * max(1.0, float(rate_hz))
+    Largest generalized disturbance accepted per DOF [N or N m], shape (ndof,).
+
+    ``WRENCH_MARGIN`` times what the rig's magnets can push at most: a wrench beyond it is no
+    physical load of this rig, and the integrator's work grows with it.
+    """
+    return WRENCH_MARGIN * np.asarray(plant.force_capacity(), dtype=float)
 
 
 def injection_bound():
@@ -335,21 +356,61 @@ def _spec_high(name):
     raise KeyError(name)
 
 
-def check_wrench(values, bound):
+def check_wrench(plant, values, bound):
     """
     Return the reason a wrench ``[fx, fy, fz, tx, ty, tz]`` is refused, or None.
 
     Parameters
     ----------
+    plant : Plant
+        The rig (its map of a wrench onto the DOFs).
     values : ndarray, shape (6,)
-        Force [N] and torque [N m].
-    bound : float
-        Largest magnitude of a component (``wrench_bound``).
+        Force [N] and torque [N m] in the rig frame.
+    bound : ndarray, shape (ndof,)
+        Largest generalized disturbance per DOF (``wrench_bound``) [N or N m].
 
     """
-    largest = np.abs(values).max()
-    if not np.isfinite(largest):
+    values = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(values)):
         return 'wrench is not finite'
-    if largest > bound:
-        return f'wrench component {largest:g} outside [-{bound:g}, {bound:g}]'
+    with np.errstate(all='ignore'):
+        d = np.abs(plant.wrench_to_generalized(values[:3], values[3:]))
+    over = ~(d <= bound)  # NaN (inf - inf in the map) is over as well
+    if over.any():
+        j = int(np.argmax(over))
+        return (f'wrench pushes {plant.DOFS[j]} with {d[j]:g}, beyond {bound[j]:g} '
+                f'({WRENCH_MARGIN:g} times the rig\'s force capacity)')
     return None
+
+
+class HeldInput:
+    """
+    The latest value of an input the plant holds between samples, for at most ``timeout_s``.
+
+    As a voltage has its watchdog: a wrench or a sensor injection that is not renewed within
+    ``timeout_s`` (the plant's ``watchdog_ms``) expires, and the plant goes on without it; each
+    expiry is counted. The clock is the caller's (wall time in realtime, rig time in lockstep).
+
+    Parameters
+    ----------
+    timeout_s : float
+        Longest hold [s].
+
+    """
+
+    def __init__(self, timeout_s):
+        self.timeout_s = float(timeout_s)
+        self.value = None
+        self.since = None
+        self.expired = 0
+
+    def put(self, value, now_s):
+        """Hold ``value`` from ``now_s`` [s] on."""
+        self.value, self.since = value, float(now_s)
+
+    def get(self, now_s):
+        """Return the value held at ``now_s`` [s], or None once it expired (counted)."""
+        if self.value is not None and now_s - self.since > self.timeout_s:
+            self.value = None
+            self.expired += 1
+        return self.value
