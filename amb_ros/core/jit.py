@@ -17,6 +17,7 @@ package (``amb_ros/core/__pycache__``), else in ``~/.cache/amb_ros``.
 import ast
 import hashlib
 import os
+import re
 import shutil
 import time
 from pathlib import Path
@@ -26,29 +27,56 @@ import numba
 CORE = Path(__file__).resolve().parent
 
 
+_RELATIVE = re.compile(r'^[ \t]*from[ \t]+\.', re.M)
+
+
+def _statements(text):
+    """Yield the relative import statements of a source text (``from .x import y``)."""
+    for match in _RELATIVE.finditer(text):
+        end = text.find('\n', match.start())
+        end = len(text) if end < 0 else end
+        line = text[match.start():end]
+        if '(' in line and ')' not in line:
+            close = text.find(')', match.start())
+            end = len(text) if close < 0 else close + 1
+        while text[match.start():end].rstrip().endswith('\\') and end < len(text):
+            nxt = text.find('\n', end + 1)
+            end = len(text) if nxt < 0 else nxt
+        yield text[match.start():end].strip()
+
+
 def _imports(path):
-    """Core modules that ``path`` imports (relative imports resolved to files)."""
-    tree = ast.parse(path.read_text(), str(path))
+    """
+    Core modules that ``path`` imports (relative imports resolved to files).
+
+    Only the relative import statements are parsed (a full parse of every core file took
+    0.2-0.4 s of every start); an import-like line inside a string adds a file at most.
+    """
     package = path.parent
     found = set()
-    for node in ast.walk(tree):
-        if not isinstance(node, ast.ImportFrom) or not node.level:
+    for statement in _statements(path.read_text()):
+        try:
+            nodes = ast.parse(statement).body
+        except SyntaxError:
             continue
-        base = package
-        for _ in range(node.level - 1):
-            base = base.parent
-        parts = node.module.split('.') if node.module else []
-        names = [parts] if parts else [[alias.name] for alias in node.names]
-        for name in names:
-            target = base.joinpath(*name)
-            for candidate in (target.with_suffix('.py'), target / '__init__.py'):
-                if candidate.is_file() and CORE in candidate.parents:
-                    found.add(candidate)
-        if parts:  # ``from .pkg import module``
-            for alias in node.names:
-                candidate = base.joinpath(*parts, alias.name + '.py')
-                if candidate.is_file():
-                    found.add(candidate)
+        for node in nodes:
+            if not isinstance(node, ast.ImportFrom) or not node.level:
+                continue
+            base = package
+            for _ in range(node.level - 1):
+                base = base.parent
+            parts = node.module.split('.') if node.module else []
+            names = [parts] if parts else [[alias.name] for alias in node.names]
+            for name in names:
+                target = base.joinpath(*name)
+                for candidate in (target.with_suffix('.py'), target / '__init__.py'):
+                    if candidate.is_file() and CORE in candidate.parents:
+                        found.add(candidate)
+            if parts:  # ``from .pkg import module``
+                for alias in node.names:
+                    candidate = base.joinpath(*parts, alias.name + '.py')
+                    if candidate.is_file():
+                        found.add(candidate)
     return found
 
 

@@ -104,7 +104,18 @@ class Plant:
         self.b_sat = float(self.options.b_sat)
         self.sat_gap = 20.0 * np.abs(self.g0)  # saturated iron as an air gap [m]
         self.gap_stop = np.minimum(self.gap_min, self.gap_max)  # smallest reachable gap [m]
-        self.arrays = self._arrays()
+        self._plant_arrays = None
+
+    @property
+    def arrays(self):
+        """
+        Return the immutable ``PlantArrays`` the compiled kernels take, built on first use.
+
+        A user of the rig's constants alone (the metrics of a bag) starts no compiled code.
+        """
+        if self._plant_arrays is None:
+            self._plant_arrays = self._arrays()
+        return self._plant_arrays
 
     def _arrays(self):
         """Build the immutable ``PlantArrays`` the compiled kernels take."""

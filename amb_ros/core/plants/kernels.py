@@ -60,7 +60,7 @@ else:
         """
 
         def __new__(cls, **values):
-            self = structref.StructRefProxy.__new__(cls, *(values[f] for f in _FIELDS))
+            self = _new_plant_arrays(*(values[f] for f in _FIELDS))
             self.values = values  # the same objects, for attribute access from Python
             return self
 
@@ -71,6 +71,16 @@ else:
                 raise AttributeError(name) from None
 
     structref.define_proxy(PlantArrays, PlantArraysType, list(_FIELDS))
+
+    @njit
+    def _new_plant_arrays(*values):
+        """
+        Build a ``PlantArrays`` in compiled code, from the on-disk cache.
+
+        numba's own ``StructRefProxy.__new__`` compiles an uncached constructor in every
+        process: 0.5-0.8 s of type inference and code generation at each start.
+        """
+        return PlantArrays(*values)
 
 
 def contact_rows(J, g0, gap_min, gap_max):
