@@ -12,9 +12,8 @@ import json
 import sys
 import time
 
-import yaml
-
-from ..core.bag.reader import BagError, _metadata, bag_folder
+from ..core.bag.errors import BagError
+from ..core.bag.files import read_metadata
 
 
 def _size(n):
@@ -57,36 +56,54 @@ def bag_info(path):
         When the path is not a readable bag.
 
     """
-    path = bag_folder(path)
-    storage, custom = _metadata(path)
-    info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    for key, value in (info.get('custom_data') or {}).items():
-        if not key.startswith('amb_ros.'):
-            custom[key] = value
-    files = list(info.get('relative_file_paths') or [])
-    size = sum((path / f).stat().st_size for f in files if (path / f).is_file())
-    start = int((info.get('starting_time') or {}).get('nanoseconds_since_epoch', 0))
-    duration = int((info.get('duration') or {}).get('nanoseconds', 0))
+    meta = read_metadata(path)
+    info, count, mapping = meta.info, meta.count, meta.mapping
+    custom = dict(meta.custom)
+    custom.update(meta.foreign)
+    files = meta.files
+    size = sum((meta.folder / f).stat().st_size for f in files)
+    start = count(mapping(info.get('starting_time'), 'starting_time').get(
+        'nanoseconds_since_epoch', 0), 'starting_time')
+    duration = count(mapping(info.get('duration'), 'duration').get('nanoseconds', 0),
+                     'duration')
     topics = []
-    for entry in info.get('topics_with_message_count') or []:
-        meta = entry.get('topic_metadata') or {}
-        topics.append({'name': meta.get('name'), 'type': meta.get('type'),
-                       'count': int(entry.get('message_count', 0)),
-                       'serialization_format': meta.get('serialization_format', '')})
+    for entry in _entries(meta, 'topics_with_message_count'):
+        topic = mapping(entry.get('topic_metadata'), 'topic_metadata')
+        topics.append({'name': _text(meta, topic.get('name'), 'topic name'),
+                       'type': _text(meta, topic.get('type'), 'topic type'),
+                       'count': count(entry.get('message_count', 0), 'message_count'),
+                       'serialization_format': _text(
+                           meta, topic.get('serialization_format', ''), 'serialization_format')})
     file_info = []
-    for entry in info.get('files') or []:
-        first = (entry.get('starting_time') or {}).get('nanoseconds_since_epoch', 0)
-        length = (entry.get('duration') or {}).get('nanoseconds', 0)
-        file_info.append({'path': entry.get('path'), 'start_ns': int(first),
-                          'duration_s': int(length) * 1e-9,
-                          'messages': int(entry.get('message_count', 0))})
-    return {'bag': str(path), 'files': files, 'file_info': file_info, 'size_bytes': size,
-            'storage': storage,
-            'ros_distro': info.get('ros_distro', ''), 'duration_s': duration * 1e-9,
-            'start_ns': start, 'end_ns': start + duration,
-            'messages': int(info.get('message_count', 0)),
-            'compression': info.get('compression_format') or '', 'topics': topics,
-            'custom': custom}
+    for entry in _entries(meta, 'files'):
+        first = mapping(entry.get('starting_time'), 'starting_time').get(
+            'nanoseconds_since_epoch', 0)
+        length = mapping(entry.get('duration'), 'duration').get('nanoseconds', 0)
+        file_info.append({'path': _text(meta, entry.get('path'), 'file path'),
+                          'start_ns': count(first, 'starting_time'),
+                          'duration_s': count(length, 'duration') * 1e-9,
+                          'messages': count(entry.get('message_count', 0), 'message_count')})
+    return {'bag': str(meta.folder), 'files': files, 'file_info': file_info, 'size_bytes': size,
+            'storage': meta.storage,
+            'ros_distro': _text(meta, info.get('ros_distro', ''), 'ros_distro'),
+            'duration_s': duration * 1e-9, 'start_ns': start, 'end_ns': start + duration,
+            'messages': meta.message_count or 0, 'compression': meta.compression,
+            'topics': topics, 'custom': custom}
+
+
+def _entries(meta, key):
+    """Return the list ``key`` of the metadata, each entry a mapping."""
+    entries = meta.info.get(key) or []
+    if not isinstance(entries, list):
+        raise BagError(f'{meta.folder}: metadata.yaml: {key} is not a list')
+    return [meta.mapping(entry, key) for entry in entries]
+
+
+def _text(meta, value, what):
+    """Check a text field of the metadata (None stays None)."""
+    if value is not None and not isinstance(value, str):
+        raise BagError(f'{meta.folder}: metadata.yaml: {what} is {value!r}, not a text')
+    return value
 
 
 def print_info(info, out=sys.stdout):
@@ -123,7 +140,7 @@ def main(args):
     """Entry of ``amb info``."""
     try:
         info = bag_info(args.bag)
-    except (BagError, OSError, yaml.YAMLError) as err:
+    except (BagError, OSError) as err:
         print(f'amb info: error: {err}', file=sys.stderr)
         return 2
     if args.json:
