@@ -1,10 +1,15 @@
 """
 Read a rosbag2 bag (mcap or sqlite3, ours or any other tool's) into a ``Recording``.
 
-JointState topics are decoded with the fast CDR decoder; other types through the Jazzy type
-store. Every failure becomes a ``BagError`` with one line that names the problem; topics that
-cannot be decoded are skipped and listed, the rest is still read. A split bag (several storage
-files in one folder, listed in its metadata.yaml) reads as one.
+An mcap bag is read a chunk at a time (``mcap_chunks``): each topic's messages become one
+table of offsets into the file, and a topic whose messages all share one layout byte for byte
+(every topic of an ``amb`` bag) is decoded column by column, at the speed of the disk. Other
+layouts are decoded message by message (JointState with the fast CDR decoder, the rest through
+the Jazzy type store); compressed mcap files and sqlite3 bags are read through rosbags. Every
+failure becomes a ``BagError`` with one line that names the problem; topics that cannot be
+decoded are skipped and listed, the rest is still read. A split bag (several storage files in
+one folder, listed in its metadata.yaml) reads as one. Only regular files inside the bag
+folder are read (``files``).
 
 A bag recorded in a namespace (``recorder`` under ``-r __ns:=/rig1`` records
 ``/rig1/sensors``, ``/rig1/voltage``, ...) has its loop topics found as well: when the bag has
@@ -16,54 +21,17 @@ With several such namespaces (one bag of several rigs) ``namespace`` picks one.
 
 import json
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
-import yaml
-from rosbags.rosbag2 import Reader
 
 from . import topics as T
 from .cdr import decode_joint_state, joint_state_layout
-from .writer import typestore
+from .errors import BagError
+from .files import bag_folder, read_file, read_metadata
+from .messages import Messages
 from ..recording import JointSeries, Recording
 
-
-class BagError(ValueError):
-    """A bag that cannot be read, with a one-line reason."""
-
-
-def _metadata(path):
-    meta = path / 'metadata.yaml'
-    if not meta.is_file():
-        if any(path.glob('*.mcap')):
-            raise BagError(f'{path}: no metadata.yaml (a killed recording?); '
-                           f'"amb recover {path}" rebuilds it from the mcap file')
-        raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml)')
-    try:
-        info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
-    except (yaml.YAMLError, KeyError, TypeError) as err:
-        raise BagError(f'{path}: metadata.yaml is not rosbag2 metadata ({err})') from None
-    storage = info.get('storage_identifier', '')
-    if storage not in ('mcap', 'sqlite3'):
-        raise BagError(f'{path}: unknown storage {storage!r} (mcap and sqlite3 are read)')
-    custom = {}
-    for key, value in (info.get('custom_data') or {}).items():
-        if key.startswith('amb_ros.'):
-            try:
-                custom[key[8:]] = json.loads(value)
-            except (TypeError, ValueError):
-                custom[key[8:]] = value
-    return storage, custom
-
-
-def bag_folder(path):
-    """Return ``path`` as a Path; raise ``BagError`` unless it is an existing folder."""
-    path = Path(path)
-    if not path.exists():
-        raise BagError(f'{path}: no such file or folder')
-    if not path.is_dir():
-        raise BagError(f'{path}: not a bag folder')
-    return path
+__all__ = ['BagError', 'bag_folder', 'loop_namespaces', 'read_bag', 'strip_namespace']
 
 
 #: Loop topics that mark a namespace as a rig's (relative names).
@@ -131,13 +99,12 @@ def read_bag(path, topics=None, namespace=None):
         namespace that is not in the bag.
 
     """
-    path = bag_folder(path)
-    storage, custom = _metadata(path)
-    data = Recording(path=path, custom=custom, storage=storage)
+    meta = read_metadata(path)
+    path = meta.folder
+    data = Recording(path=path, custom=meta.custom, storage=meta.storage)
     wanted = None if topics is None else {T.bag_topic(t) for t in topics}
-    store = typestore()
     try:
-        raw, types = _read_fast(path) if storage == 'mcap' else _read_rosbags(path)
+        raw, types = _read_storage(meta)
     except BagError:
         raise
     except Exception as err:  # rosbags raises several types for damaged files
@@ -159,10 +126,11 @@ def read_bag(path, topics=None, namespace=None):
         if missing:
             raise BagError(f'{path}: topic(s) not in the bag: {", ".join(sorted(missing))}')
         raw = {t: m for t, m in raw.items() if t in wanted}
-    listed = _listed_count(path)
+    listed = meta.message_count
     found = sum(len(m) for m in raw.values())
     if topics is None and listed is not None and found < listed:
         data.skipped.append(f'file truncated: {found} of the {listed} messages readable')
+    store = _Store()
     for topic, messages in raw.items():
         data.counts[topic] = len(messages)
         try:
@@ -177,45 +145,49 @@ def read_bag(path, topics=None, namespace=None):
     return data
 
 
-def _listed_count(path):
-    """Message count the metadata promises (None if it says nothing)."""
-    info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    return info.get('message_count')
+class _Store:
+    """The Jazzy type store, imported on first use (most topics of a bag do not need it)."""
+
+    def __getattr__(self, name):
+        from .writer import typestore
+        store = self.__dict__.setdefault('store', typestore())
+        return getattr(store, name)
+
+
+def _read_storage(meta):
+    """Messages per topic (``Messages``) and the topic types, from the bag's storage files."""
+    if meta.storage != 'mcap' or meta.compression or not meta.files:
+        return _read_rosbags(meta.folder)
+    from .mcap_chunks import McapError, Unsupported, read_mcap
+    parts, types = {}, {}
+    for name in meta.files:
+        try:
+            table = read_mcap(read_file(meta.folder, name))
+        except Unsupported:
+            return _read_rosbags(meta.folder)
+        except McapError as err:
+            raise BagError(f'{meta.folder}: {name}: {err}') from None
+        for topic, msgtype in table.channels.values():
+            parts.setdefault(topic, [])
+            types[topic] = msgtype
+        order = np.argsort(table.channel, kind='stable')  # file order within each channel
+        ids, first = np.unique(table.channel[order], return_index=True)
+        for cid, rows in zip(ids.tolist(), np.split(order, first[1:])):
+            if cid in table.channels:
+                parts[table.channels[cid][0]].append(
+                    (table.data, table.log_time[rows], table.start[rows], table.size[rows]))
+    return {t: Messages(p) for t, p in parts.items()}, types
 
 
 def _read_rosbags(path):
-    """Messages per topic ``[(bag time, bytes)]`` and types, through rosbags' Reader."""
+    """Messages per topic (``Messages``) and types, through rosbags' Reader."""
+    from rosbags.rosbag2 import Reader
     with Reader(path) as reader:
         raw = {c.topic: [] for c in reader.connections}
         types = {c.topic: c.msgtype for c in reader.connections}
         for conn, stamp, payload in reader.messages():
             raw[conn.topic].append((stamp, bytes(payload)))
-    return raw, types
-
-
-def _read_fast(path):
-    """
-    Read the same from the mcap files directly (rosbags' uncompressed mcap layout).
-
-    About eight times faster than rosbags' Reader, which merges the topics by time; per topic
-    the file order is the time order. Falls back to rosbags for anything else.
-    """
-    from .recover import read_mcap_records
-    info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    if info.get('compression_format') or not info.get('relative_file_paths'):
-        return _read_rosbags(path)
-    raw, types = {}, {}
-    for name in info['relative_file_paths']:
-        try:
-            channels, messages = read_mcap_records(path / name)
-        except ValueError:
-            return _read_rosbags(path)
-        for topic, msgtype in channels.values():
-            raw.setdefault(topic, [])
-            types[topic] = msgtype
-        for cid, stamp, payload in messages:
-            raw[channels[cid][0]].append((stamp, payload))
-    return raw, types
+    return {t: Messages.from_list(m) for t, m in raw.items()}, types
 
 
 def _decode_topic(data, store, topic, msgtype, messages):
@@ -290,15 +262,18 @@ def diagnostic_events(msg):
                         'values': {kv.key: kv.value for kv in s.values}} for s in msg.status])
 
 
+def _stamps(raw):
+    """``header.stamp`` [ns] of the rows of an ``(n, length)`` block of messages."""
+    return (raw[:, 4:8].copy().view('<i4')[:, 0].astype(np.int64) * 1_000_000_000
+            + raw[:, 8:12].copy().view('<u4')[:, 0])
+
+
 def _wrench_series(store, messages):
     """Stamps [ns] and ``(n, 6)`` force/torque of a WrenchStamped topic."""
-    n = len(messages)
-    if n and all(len(p) == len(messages[0][1]) for _, p in messages):
-        size = len(messages[0][1])  # fixed frame_id: the six doubles end every message
-        raw = np.frombuffer(b''.join(p for _, p in messages), np.uint8).reshape(n, size)
-        stamps = (raw[:, 4:8].copy().view('<i4')[:, 0].astype(np.int64) * 1_000_000_000
-                  + raw[:, 8:12].copy().view('<u4')[:, 0])
-        return stamps, raw[:, size - 48:].copy().view('<f8').reshape(n, 6)
+    raw = messages.block()
+    if raw is not None and raw.shape[1] >= 68 and bytes(raw[0, :2]) == b'\x00\x01':
+        # one length: one frame_id length, so the six doubles end every message
+        return _stamps(raw), raw[:, -48:].copy().view('<f8').reshape(len(raw), 6)
     stamps, values = [], []
     for _, payload in messages:
         msg = store.deserialize_cdr(bytes(payload), T.WRENCH)
@@ -318,8 +293,8 @@ def _joint_series(messages):
 
     Parameters
     ----------
-    messages : list of (int, bytes)
-        ``(bag time [ns], CDR bytes)`` per message.
+    messages : Messages
+        Bag times and CDR bytes of the topic's messages.
 
     Returns
     -------
@@ -381,27 +356,29 @@ def _fixed_layout(messages):
     Every byte outside the stamp and the three float arrays (frame id, names, counts) must be
     the first message's, so no message of another layout is read with the wrong offsets.
     """
-    n = len(messages)
-    size = len(messages[0][1])
-    if any(len(payload) != size for _, payload in messages):
+    raw = messages.block()
+    if raw is None:
         return None
+    first_bytes = raw[0].tobytes()
     try:
-        first = decode_joint_state(messages[0][1])
-        layout = joint_state_layout(messages[0][1])
+        first = decode_joint_state(first_bytes)
+        layout = joint_state_layout(first_bytes)
     except (ValueError, UnicodeDecodeError):
         return None
-    raw = np.frombuffer(b''.join(p for _, p in messages), np.uint8).reshape(n, size)
+    n, size = raw.shape
     fixed = np.ones(size, bool)
     fixed[4:12] = False  # the stamp
     for offset, count in layout:
         fixed[offset:offset + 8 * count] = False
-    if not np.all(raw[:, fixed] == raw[0, fixed]):
-        return None
-    stamps = (raw[:, 4:8].copy().view('<i4')[:, 0].astype(np.int64) * 1_000_000_000
-              + raw[:, 8:12].copy().view('<u4')[:, 0])
-    arrays = []
-    for offset, count in layout:
-        block = raw[:, offset:offset + 8 * count].copy()
-        arrays.append(block.view('<f8').reshape(n, count))
-    bag = np.array([b for b, _ in messages], dtype=np.int64)
-    return JointSeries(first[2], stamps, bag, *arrays, frame_id=first[1])
+    for lo, hi in _runs(fixed):
+        if not np.array_equal(raw[:, lo:hi], np.broadcast_to(raw[0, lo:hi], (n, hi - lo))):
+            return None
+    arrays = [raw[:, offset:offset + 8 * count].copy().view('<f8').reshape(n, count)
+              for offset, count in layout]
+    return JointSeries(first[2], _stamps(raw), messages.bag_ns, *arrays, frame_id=first[1])
+
+
+def _runs(mask):
+    """``(start, stop)`` of each run of True in a boolean array."""
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(np.int8), [0]))))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
