@@ -9,118 +9,20 @@ recording loses at most its last 1 MiB. A split recording (``<bag>_0.mcap``,
 ``<bag>_1.mcap``, ...: the files before the last one complete) is recovered file after file
 into one bag; each topic keeps its recorded ``offered_qos_profiles``. (rosbags' sqlite3
 writer commits only at close: a killed sqlite3 recording loses everything; use mcap for long
-runs.)
+runs.) A damaged record before the torn tail (a channel or message record too short for its
+fields, a chunk inside a chunk) or a ``.mcap`` that is not a regular file inside the folder is
+a ``ValueError`` with one line, raised before the new bag is created; nothing is left behind.
 """
 
-import struct
+import shutil
 from pathlib import Path
 
+from .errors import BagError
+from .files import read_file
+from .mcap_chunks import McapError, read_mcap
 from .writer import open_writer, typestore
 
-MAGIC = b'\x89MCAP0\r\n'
-_U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
-
-
-class _Buffer:
-    def __init__(self, data):
-        self.data, self.pos = memoryview(data), 0
-
-    def take(self, n):
-        if self.pos + n > len(self.data):
-            raise EOFError
-        out = self.data[self.pos:self.pos + n]
-        self.pos += n
-        return out
-
-    def u16(self):
-        return _U16.unpack(self.take(2))[0]
-
-    def u32(self):
-        return _U32.unpack(self.take(4))[0]
-
-    def u64(self):
-        return _U64.unpack(self.take(8))[0]
-
-    def string(self):
-        return bytes(self.take(self.u32())).decode()
-
-    def done(self):
-        return self.pos >= len(self.data)
-
-
-_HEAD = struct.Struct('<BQ')
-_MSG = struct.Struct('<HIQ')
-
-
-def _records(data, start, end):
-    """Yield ``(opcode, start, end)`` of each complete record in ``data[start:end]``."""
-    pos = start
-    while pos + 9 <= end:
-        opcode, length = _HEAD.unpack_from(data, pos)
-        body = pos + 9
-        if body + length > end:  # a torn record: the file ends here
-            return
-        yield opcode, body, body + length
-        pos = body + length
-
-
-def read_mcap_records(path, channel_metadata=None):
-    """
-    Read the schemas, channels and messages of a (possibly truncated) rosbags mcap file.
-
-    Parameters
-    ----------
-    path : str or Path
-        The mcap file.
-    channel_metadata : dict, optional
-        Filled with channel id -> the channel's metadata (``offered_qos_profiles``,
-        ``topic_type_hash``: str to str).
-
-    Returns
-    -------
-    channels : dict of int to (str, str)
-        Channel id -> (topic, message type).
-    messages : list of (int, int, bytes)
-        ``(channel id, log time [ns], serialized message)`` in file order.
-
-    """
-    data = Path(path).read_bytes()
-    if not data.startswith(MAGIC):
-        raise ValueError(f'{path}: not an mcap file')
-    view = memoryview(data)
-    schemas, channels, messages = {}, {}, []
-
-    def visit(start, end):
-        for opcode, lo, hi in _records(view, start, end):
-            if opcode == 0x05:    # message: channel u16, sequence u32, log time u64, ...
-                cid, _, log_time = _MSG.unpack_from(view, lo)
-                messages.append((cid, log_time, view[lo + 22:hi]))
-            elif opcode == 0x06:  # chunk: times, size, crc, compression, records
-                body = _Buffer(view[lo:hi])
-                body.u64(), body.u64(), body.u64(), body.u32()
-                if body.string():
-                    raise ValueError('compressed chunks are not recovered')
-                size = body.u64()
-                if lo + body.pos + size <= hi:
-                    visit(lo + body.pos, lo + body.pos + size)
-            elif opcode == 0x03:  # schema
-                body = _Buffer(view[lo:hi])
-                sid = body.u16()
-                schemas[sid] = body.string()
-            elif opcode == 0x04:  # channel
-                body = _Buffer(view[lo:hi])
-                cid, sid = body.u16(), body.u16()
-                channels[cid] = (body.string(), schemas.get(sid, ''))
-                if channel_metadata is not None:
-                    body.string()  # message encoding
-                    entries = _Buffer(body.take(body.u32()))
-                    channel_metadata[cid] = {}
-                    while not entries.done():
-                        key = entries.string()
-                        channel_metadata[cid][key] = entries.string()
-
-    visit(len(MAGIC), len(data))
-    return channels, messages
+__all__ = ['recover']
 
 
 def _index(path):
@@ -132,6 +34,9 @@ def _index(path):
 def recover(bag, out=None):
     """
     Rebuild a complete bag from the mcap file(s) of a killed recording.
+
+    Every file is read and checked before the new bag is created, and a failure while it is
+    written removes it: either the whole bag is there, or nothing.
 
     Parameters
     ----------
@@ -147,37 +52,52 @@ def recover(bag, out=None):
     int
         Messages recovered.
 
+    Raises
+    ------
+    ValueError
+        No mcap file, a file that is not a regular file inside the folder, a damaged
+        record, an existing ``out``.
+
     """
     from rosbags.rosbag2.metadata import parse_qos
     bag = Path(bag)
+    if not bag.is_dir():
+        raise ValueError(f'{bag}: not a folder')
     files = sorted(bag.glob('*.mcap'), key=_index)
     if not files:
         raise ValueError(f'{bag}: no mcap file to recover')
     out = Path(out) if out else bag.parent / f'{bag.name}_recovered'
+    try:
+        tables = [(path, read_mcap(read_file(bag, path.name))) for path in files]
+    except (McapError, BagError) as err:
+        raise ValueError(f'{bag}: {err}' if isinstance(err, McapError) else str(err)) from None
     store = typestore()
     writer = open_writer(out)
     count = 0
     try:
         conns = {}  # (topic, type) -> connection of the new bag
-        for path in files:
-            meta = {}
-            channels, messages = read_mcap_records(path, meta)
+        for path, table in tables:
             ours = {}
-            for cid, (topic, msgtype) in channels.items():
+            for cid, (topic, msgtype) in table.channels.items():
                 if msgtype not in store.types:
                     continue
                 if (topic, msgtype) not in conns:
                     try:
-                        qos = parse_qos(meta.get(cid, {}).get('offered_qos_profiles', ''))
+                        qos = parse_qos(table.metadata.get(cid, {}).get(
+                            'offered_qos_profiles', ''))
                     except Exception:  # noqa: B902 - a damaged QoS text: record none
                         qos = []
                     conns[topic, msgtype] = writer.add_connection(
                         topic, msgtype, typestore=store, offered_qos_profiles=qos)
                 ours[cid] = conns[topic, msgtype]
-            for cid, stamp, payload in messages:
+            view = memoryview(table.data)
+            for cid, stamp, start, size in zip(table.channel.tolist(), table.log_time.tolist(),
+                                               table.start.tolist(), table.size.tolist()):
                 if cid in ours:
-                    writer.write(ours[cid], stamp, payload)
+                    writer.write(ours[cid], stamp, view[start:start + size])
                     count += 1
-    finally:
         writer.close()
+    except BaseException:
+        shutil.rmtree(out, ignore_errors=True)
+        raise
     return out, count
