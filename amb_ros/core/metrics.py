@@ -152,6 +152,35 @@ def coil_groups(plant):
     return pairs, singles
 
 
+def answers(sensor_stamps, voltage_stamps, voltage_bag):
+    """
+    Bag time of the voltage that answered each sensor sample (the last one of that stamp).
+
+    Parameters
+    ----------
+    sensor_stamps : ndarray of int, shape (n,)
+        Header stamps of the sensor samples [ns].
+    voltage_stamps, voltage_bag : ndarray of int, shape (m,)
+        Header stamps and bag times of the voltages [ns].
+
+    Returns
+    -------
+    found : ndarray of bool, shape (n,)
+        A voltage carries the sample's stamp.
+    bag : ndarray of int64, shape (n,)
+        Its bag time [ns] (0 where none).
+
+    """
+    sensor_stamps = np.asarray(sensor_stamps, np.int64)
+    stamps = np.asarray(voltage_stamps, np.int64)[::-1]
+    bag = np.asarray(voltage_bag, np.int64)[::-1]
+    unique, first = np.unique(stamps, return_index=True)  # first of the reversed: the last
+    at = np.clip(np.searchsorted(unique, sensor_stamps), 0, max(len(unique) - 1, 0))
+    found = (unique[at] == sensor_stamps) if len(unique) else np.zeros(len(sensor_stamps), bool)
+    got = np.where(found, bag[first[at]] if len(unique) else 0, 0).astype(np.int64)
+    return found, got
+
+
 def loop_timing(sensor_stamps, sensor_bag, voltage_stamps, voltage_bag):
     """
     Stale steps and latency from stamps and bag (receive) times.
@@ -169,17 +198,12 @@ def loop_timing(sensor_stamps, sensor_bag, voltage_stamps, voltage_bag):
     if n < 2:
         return {'stale_steps': 0, 'stale_fraction': 0.0, 'loop_latency_us_p50': None,
                 'loop_latency_us_p99': None}
-    answer = dict(zip(voltage_stamps.tolist(), voltage_bag.tolist()))
-    stale = 0
-    latency = []
-    for k in range(n - 1):
-        got = answer.get(int(sensor_stamps[k]))
-        if got is None or got > sensor_bag[k + 1]:
-            stale += 1
-        if got is not None:
-            latency.append((got - sensor_bag[k]) * 1e-3)
+    sensor_bag = np.asarray(sensor_bag, np.int64)
+    found, got = answers(sensor_stamps[:n - 1], voltage_stamps, voltage_bag)
+    stale = int(np.count_nonzero(~found | (got > sensor_bag[1:])))
+    latency = (got[found] - sensor_bag[:n - 1][found]) * 1e-3
     out = {'stale_steps': stale, 'stale_fraction': stale / (n - 1)}
-    if latency:
+    if len(latency):
         out['loop_latency_us_p50'] = float(np.percentile(latency, 50))
         out['loop_latency_us_p99'] = float(np.percentile(latency, 99))
     else:

@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..core.bag.reader import BagError, read_bag
+from ..core.bag.errors import BagError
 from ..core.params import ParameterError
 
 
@@ -81,6 +81,8 @@ def rig_overrides(items):
         For an item of another form.
 
     """
+    if not items:
+        return {}
     from ..core.scenario import parse_value
     rig = {}
     for item in items:
@@ -103,7 +105,6 @@ def _default_bag(name):
 
 
 def cmd_sim(args):
-    from ..core.bag.writer import write_recording
     from ..core.scenario import Scenario
     from ..core.simulation import simulate
     try:
@@ -131,18 +132,25 @@ def cmd_sim(args):
         else:
             print_table([metrics], names=[scenario.name])
         return 0
+    from ..core.bag.writer import write_run
     bag = Path(args.bag) if args.bag else _default_bag(scenario.name)
     try:
-        write_recording(run, bag, args.storage, metadata)
+        data = write_run(run, bag, args.storage, metadata)
     except ValueError as err:
         return _fail('sim', err)
-    return report(bag, scenario.name, args)
+    return report(bag, scenario.name, args, data)
 
 
-def report(bag, title, args):
-    """Print the metrics of a new bag (table or JSON) and write its report beside it."""
+def report(bag, title, args, data=None):
+    """
+    Print the metrics of a new bag (table or JSON) and write its report beside it.
+
+    ``data`` is the recording as written (``writer.write_run``); without it the bag is read.
+    """
     from ..core.metrics import analyze
-    data = read_bag(bag)
+    if data is None:
+        from ..core.bag.reader import read_bag
+        data = read_bag(bag)
     metrics = analyze(data)
     if args.json:
         print(json.dumps(metrics))
@@ -158,6 +166,7 @@ def report(bag, title, args):
 
 
 def cmd_analyze(args):
+    from ..core.bag.reader import read_bag
     from ..core.metrics import analyze
     rig = rig_overrides(args.param)
     results, datasets = [], []

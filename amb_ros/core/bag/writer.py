@@ -429,12 +429,15 @@ class _Plan:
         j = bisect_right([c[0] for c in self.changes], k) - 1
         return self.changes[j][1] if j >= 0 else ''
 
+    def statuses(self, k):
+        """Return the statuses of the ``/diagnostics`` message of sample ``k``."""
+        return [('amb sim: loop', 0, 'ok', {
+            'node': 'amb sim', 'active_law': self.law_at(k),
+            'touchdown': bool(self.touchdown[k]), 'fallbacks': int(self.fallbacks[k])})]
+
     def diagnostics(self, store, k):
         """CDR bytes of the ``/diagnostics`` message of sample ``k``."""
-        return diagnostics_message(store, int(self.samples[k]), [('amb sim: loop', 0, 'ok', {
-            'node': 'amb sim', 'active_law': self.law_at(k),
-            'touchdown': bool(self.touchdown[k]), 'fallbacks': int(self.fallbacks[k])})],
-            self.model)
+        return diagnostics_message(store, int(self.samples[k]), self.statuses(k), self.model)
 
 
 def _rows(values, n):
@@ -501,6 +504,62 @@ def write_recording(rec, path, storage='mcap', metadata=None, bulk=True):
     Path
 
     """
+    _write(rec, path, storage, metadata, bulk)
+    return Path(path)
+
+
+def write_run(rec, path, storage='mcap', metadata=None):
+    """
+    Write a ``Recording`` into a bag (``write_recording``) and return it as the bag reads.
+
+    The recording as ``read_bag`` would return it from the new bag, without reading it: the
+    same arrays, plus what the bag adds (the bag folder, the messages per topic, the custom
+    data through JSON, the ``/diagnostics`` texts, the law changes at their bag times). A
+    topic without messages reads as an empty series. The per-sample flags stay.
+
+    Parameters
+    ----------
+    rec : Recording
+        The recording of a run.
+    path : str or Path
+        New bag folder.
+    storage : str
+        ``mcap`` (default) or ``sqlite3``.
+    metadata : dict, optional
+        Extra custom data (JSON-serializable values).
+
+    Returns
+    -------
+    Recording
+
+    """
+    from dataclasses import replace
+    from ..recording import JointSeries
+    plan, counts, custom = _write(rec, path, storage, metadata, True)
+    empty = JointSeries([], np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 0)),
+                        np.zeros((0, 0)), np.zeros((0, 0)))
+    joints = {T.bag_topic(t): (s if len(s) else empty) for t, s in joint_order(rec)}
+    strings = {T.bag_topic(T.ACTIVE_LAW): [(int(plan.samples[k]), law)
+                                           for k, law in plan.changes],
+               '/diagnostics': [(int(plan.samples[k]), _diagnostic_text(plan.statuses(k)))
+                                for k in plan.diagnostic_samples]}
+    wrenches = {T.bag_topic(t): (np.asarray(stamps, np.int64),
+                                 np.asarray(values, np.float64).reshape(len(stamps), 6))
+                for t, (stamps, values) in rec.wrenches.items()}
+    return replace(rec, path=Path(path), joints=joints, wrenches=wrenches, strings=strings,
+                   counts=counts, custom=json.loads(json.dumps(custom, default=_json)),
+                   skipped=[], storage=storage)
+
+
+def _diagnostic_text(statuses):
+    """Return the JSON text ``reader.diagnostic_events`` makes of these statuses."""
+    return json.dumps([{'name': name, 'level': int(level), 'message': message,
+                        'values': {k: str(v) for k, v in values.items()}}
+                       for name, level, message, values in statuses])
+
+
+def _write(rec, path, storage, metadata, bulk):
+    """Write the bag; return the plan, the messages per topic and the custom data."""
     from . import bulk as B
     store = typestore()
     plan = _Plan(rec)
@@ -523,7 +582,8 @@ def write_recording(rec, path, storage='mcap', metadata=None, bulk=True):
             writer.set_custom_data(f'amb_ros.{key}', json.dumps(value, default=_json))
     finally:
         writer.close()
-    return Path(path)
+    counts = {c.topic: writer.counts[c.id] for c in writer.connections}
+    return plan, counts, custom
 
 
 def _write_bulk(writer, store, plan, conns):
