@@ -7,6 +7,10 @@ Plot reports of recorded runs (PNG, Agg): four pages per bag and a comparison pa
 - ``orbit.png``: the rotor orbit, x-y for the disk, y-z at each bearing plane for the shaft.
 - ``psd.png``: power spectral density of the position error per DOF and of the coil currents
   (Welch, Hann window, 50 % overlap).
+
+A time series is drawn as the page's pixels show it: per pixel column its first, smallest,
+largest and last sample (``decimate``), so a 60 s run plots about as fast as a 1 s one, with
+the same picture.
 - ``effort.png``: control effort (currents, voltages) and the disturbance (the wrench and the
   sensor-side injection).
 - ``comparison.png`` (several bags): positions, flux, currents and voltages side by side.
@@ -29,7 +33,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..core.bag import topics as T  # noqa: E402
-from ..core.metrics import coil_groups, find_rig  # noqa: E402
+from ..core.metrics import answers, coil_groups, find_rig  # noqa: E402
+from .decimate import columns, pixels  # noqa: E402
+from .psd import welch  # noqa: E402
 
 UNITS = {'theta': 'rad', 'psi': 'rad'}
 PAGE_INCHES = (13.0, 11.0)
@@ -43,6 +49,11 @@ def _time(series, t0):
     return (series.stamp_ns - t0) * 1e-9
 
 
+def _line(ax, t, y, *args, **kwargs):
+    """Plot a time series as the pixels of the page show it (``decimate.columns``)."""
+    return ax.plot(*columns(t, y), *args, **kwargs)
+
+
 def _legend(ax, **kwargs):
     """Draw the legend only when something is labelled (no empty-legend warning)."""
     if ax.get_legend_handles_labels()[0]:
@@ -53,14 +64,20 @@ def _note(ax, text):
     ax.text(0.5, 0.5, text, ha='center', va='center', transform=ax.transAxes, wrap=True)
 
 
+#: Fixed margins of every page (fractions of the page): a tight layout measured every label
+#: of the page first, about as long as drawing it.
+MARGINS = {'left': 0.075, 'right': 0.975, 'bottom': 0.06, 'top': 0.93, 'wspace': 0.24,
+           'hspace': 0.42}
+
+
 def _page(rows, cols, title):
     fig, axes = plt.subplots(rows, cols, figsize=PAGE_INCHES, squeeze=False)
+    fig.subplots_adjust(**MARGINS)
     fig.suptitle(title)
     return fig, axes
 
 
 def _save(fig, out_path):
-    fig.tight_layout()
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out_path, dpi=DPI)
@@ -260,13 +277,13 @@ def overview(data, out_path, title=None, plant=None):
     if q is not None:
         for j, name in enumerate(names):
             unit = UNITS.get(name, 'm')
-            line, = ax.plot(t, q[:, j] * 1e3, label=f'{name} [m{unit}]')
+            line, = _line(ax, t, q[:, j] * 1e3, label=f'{name} [m{unit}]')
             if ref is not None:
-                ax.plot(t, ref[:, j] * 1e3, '--', color=line.get_color(), lw=0.8)
+                _line(ax, t, ref[:, j] * 1e3, '--', color=line.get_color(), lw=0.8)
         ax.set(ylabel='position [mm or mrad]')
     elif sensors.position.size:
         for c, name in enumerate(sensors.names):
-            ax.plot(_time(sensors, t0), sensors.position[:, c] * 1e3, lw=0.8, label=name)
+            _line(ax, _time(sensors, t0), sensors.position[:, c] * 1e3, lw=0.8, label=name)
         ax.set(ylabel='gap [mm]')
     ax.set(title='Position per DOF (dashed: reference)' if q is not None
            else 'Measured gaps (no rig: no DOF positions)', xlabel='time [s]')
@@ -274,7 +291,7 @@ def overview(data, out_path, title=None, plant=None):
     _legend(ax, fontsize=8)
     ax = axes[0, 1]
     for c, name in enumerate(sensors.names if sensors.effort.size else ()):
-        ax.plot(_time(sensors, t0), sensors.effort[:, c], label=name, lw=0.8)
+        _line(ax, _time(sensors, t0), sensors.effort[:, c], label=name, lw=0.8)
     ax.set(title='Coil currents (measured)', xlabel='time [s]', ylabel='current [A]')
     _mark(ax, marks)
     _legend(ax, fontsize=7, ncol=2)
@@ -283,7 +300,7 @@ def overview(data, out_path, title=None, plant=None):
     voltage = data.joint(T.VOLTAGE)
     if voltage is not None and len(voltage) and voltage.effort.size:
         for c, name in enumerate(voltage.names):
-            ax.plot(_time(voltage, t0), voltage.effort[:, c], lw=0.8, label=name)
+            _line(ax, _time(voltage, t0), voltage.effort[:, c], lw=0.8, label=name)
         v_max = data.custom.get('v_max')
         if v_max:
             for sign in (1, -1):
@@ -299,7 +316,8 @@ def overview(data, out_path, title=None, plant=None):
     pairs = coil_groups(plant)[0] if plant is not None else []
     if pairs and source is not None and len(source):
         a, b = pairs[0]
-        ax.plot(source.position[:, a] / plant.area[a], source.position[:, b] / plant.area[b])
+        ax.plot(*pixels(source.position[:, a] / plant.area[a],
+                        source.position[:, b] / plant.area[b]))
         ax.set(xlabel=f'B {source.names[a]} [T]', ylabel=f'B {source.names[b]} [T]')
     else:
         _note(ax, 'needs the rig (coil pairs, pole areas) and a flux topic')
@@ -321,8 +339,8 @@ def _flux_panel(ax, data, plant, t0, marks):
             continue
         for c, name in enumerate(series.names):
             scale = 1.0 / plant.area[c] if plant is not None else 1.0
-            line, = ax.plot(_time(series, t0), series.position[:, c] * scale, style, lw=0.8,
-                            color=colours.get(name), label=f'{name} {label}')
+            line, = _line(ax, _time(series, t0), series.position[:, c] * scale, style, lw=0.8,
+                          color=colours.get(name), label=f'{name} {label}')
             colours[name] = line.get_color()
             drawn = True
     if not drawn:
@@ -336,10 +354,9 @@ def _flux_panel(ax, data, plant, t0, marks):
 
 def _latency_panel(ax, data, sensors, voltage):
     if voltage is not None and len(voltage):
-        answer = dict(zip(voltage.stamp_ns.tolist(), voltage.bag_ns.tolist()))
-        pairs = zip(sensors.stamp_ns.tolist(), sensors.bag_ns.tolist())
-        lat = [(answer[s] - b) * 1e-3 for s, b in pairs if s in answer]
-        if lat and np.ptp(lat) > 0:
+        found, got = answers(sensors.stamp_ns, voltage.stamp_ns, voltage.bag_ns)
+        lat = (got[found] - np.asarray(sensors.bag_ns, np.int64)[found]) * 1e-3
+        if len(lat) and np.ptp(lat) > 0:
             ax.hist(lat, bins=60)
         else:
             _note(ax, 'lockstep / in-process run:\nno latency in bag time')
@@ -407,7 +424,7 @@ def orbit_page(data, out_path, title=None, plant=None):
         _note(axes[0, 0], why)
     for ax, (name, hl, vl, h, v) in zip(axes[0], planes if q is not None else ()):
         x, y = q @ h * 1e6, q @ v * 1e6
-        ax.plot(x, y, lw=0.7)
+        ax.plot(*pixels(x, y), lw=0.7)
         ax.plot(x[:1], y[:1], 'o', color='tab:green', label='start')
         ax.plot(x[-1:], y[-1:], 's', color='tab:red', label='end')
         clearance = getattr(plant.rig, 'clearance', None)
@@ -421,9 +438,7 @@ def orbit_page(data, out_path, title=None, plant=None):
 
 
 def _psd(x, rate):
-    from scipy.signal import welch
-    n = len(x)
-    return welch(x, fs=rate, window='hann', nperseg=min(n, 4096), axis=0, detrend='constant')
+    return welch(x, rate, min(len(x), 4096))
 
 
 def psd_page(data, out_path, title=None, plant=None):
@@ -520,13 +535,13 @@ def effort_page(data, out_path, title=None, plant=None):
     fig, axes = _page(2, 2, f'{title or Path(data.path).name}: control effort and disturbance')
     ax = axes[0, 0]
     for c, name in enumerate(sensors.names if sensors.effort.size else ()):
-        ax.plot(_time(sensors, t0), sensors.effort[:, c], lw=0.8, label=name)
+        _line(ax, _time(sensors, t0), sensors.effort[:, c], lw=0.8, label=name)
     ax.set(title='Control effort: coil currents', xlabel='time [s]', ylabel='current [A]')
     ax = axes[0, 1]
     voltage = data.joint(T.VOLTAGE)
     if voltage is not None and len(voltage) and voltage.effort.size:
         for c, name in enumerate(voltage.names):
-            ax.plot(_time(voltage, t0), voltage.effort[:, c], lw=0.8, label=name)
+            _line(ax, _time(voltage, t0), voltage.effort[:, c], lw=0.8, label=name)
     else:
         _note(ax, 'no voltage topic')
     force = data.custom.get('law_output') == 'force'
@@ -540,7 +555,7 @@ def effort_page(data, out_path, title=None, plant=None):
         for k, name in enumerate(('Fx [N]', 'Fy [N]', 'Fz [N]', 'Tx [N m]', 'Ty [N m]',
                                   'Tz [N m]')):
             if np.any(values[:, k]):
-                ax.plot(tw, values[:, k], lw=0.8, label=name)
+                _line(ax, tw, values[:, k], lw=0.8, label=name)
         if not np.any(values):
             _note(ax, 'disturbance identically zero')
     else:
@@ -550,7 +565,7 @@ def effort_page(data, out_path, title=None, plant=None):
     injection = data.joint(T.SENSOR_INJECTION)
     if injection is not None and len(injection) and np.any(injection.position):
         for j, name in enumerate(injection.names):
-            ax.plot(_time(injection, t0), injection.position[:, j] * 1e6, lw=0.8, label=name)
+            _line(ax, _time(injection, t0), injection.position[:, j] * 1e6, lw=0.8, label=name)
     else:
         _note(ax, 'no sensor-side injection')
     ax.set(title='Disturbance: sensor-side injection', xlabel='time [s]',
@@ -627,22 +642,22 @@ def comparison_pages(datasets, folder, name='comparison.png'):
         t, q, names, _ = _positions(data, plant)
         if q is not None:
             for j, dof in enumerate(names):
-                axes[0, 0].plot(t, q[:, j] * 1e3, style, lw=0.9, label=f'{label}: {dof}')
+                _line(axes[0, 0], t, q[:, j] * 1e3, style, lw=0.9, label=f'{label}: {dof}')
         flux = data.joint(T.TRUTH_COILS)
         flux = flux if flux is not None and len(flux) else data.joint(T.FLUX)
         if flux is not None and len(flux) and flux.position.size:
             for c, coil in enumerate(flux.names):
                 scale = 1.0 / plant.area[c] if plant is not None else 1.0
-                axes[0, 1].plot(_time(flux, t0), flux.position[:, c] * scale, style, lw=0.8,
-                                label=f'{label}: {coil}')
+                _line(axes[0, 1], _time(flux, t0), flux.position[:, c] * scale, style, lw=0.8,
+                      label=f'{label}: {coil}')
         for c, coil in enumerate(sensors.names if sensors.effort.size else ()):
-            axes[1, 0].plot(_time(sensors, t0), sensors.effort[:, c], style, lw=0.8,
-                            label=f'{label}: {coil}')
+            _line(axes[1, 0], _time(sensors, t0), sensors.effort[:, c], style, lw=0.8,
+                  label=f'{label}: {coil}')
         voltage = data.joint(T.VOLTAGE)
         if voltage is not None and len(voltage) and voltage.effort.size:
             for c, coil in enumerate(voltage.names):
-                axes[1, 1].plot(_time(voltage, t0), voltage.effort[:, c], style, lw=0.8,
-                                label=f'{label}: {coil}')
+                _line(axes[1, 1], _time(voltage, t0), voltage.effort[:, c], style, lw=0.8,
+                      label=f'{label}: {coil}')
     for ax, (heading, unit) in zip(axes.flat, (
             ('position per DOF', 'position [mm or mrad]'),
             ('flux per coil (true, else estimated)', 'B [T] (Wb without a rig)'),
