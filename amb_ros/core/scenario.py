@@ -184,6 +184,34 @@ def scenario_dir():
     raise ParameterError('no scenario folder found (set AMB_SCENARIO_DIR)')
 
 
+MAX_NESTING = 32  # deepest params file read [levels]; the deepest valid one has about 6
+
+
+def nesting(data):
+    """
+    Count the depth of nested mappings and lists in parsed YAML, without recursion.
+
+    Returns
+    -------
+    int
+        0 for a scalar, 1 for a flat mapping or list, and so on.
+
+    """
+    deepest, todo = 0, [(data, 1)]
+    while todo:
+        item, depth = todo.pop()
+        if isinstance(item, dict):
+            children = item.values()
+        elif isinstance(item, list):
+            children = item
+        else:
+            continue
+        deepest = max(deepest, depth)
+        if depth <= MAX_NESTING:
+            todo.extend((child, depth + 1) for child in children)
+    return deepest
+
+
 def parse_params_file(text, path='params file'):
     """
     Parse a ROS params file (``node: {ros__parameters: {...}}``); refuse a malformed one.
@@ -213,6 +241,11 @@ def parse_params_file(text, path='params file'):
         where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
         problem = getattr(err, 'problem', None) or type(err).__name__
         raise ParameterError(f'{path}: not a valid YAML params file{where}: {problem}') from None
+    except RecursionError:  # the YAML composer recurses once per level
+        data = None
+    if data is None or nesting(data) > MAX_NESTING:
+        raise ParameterError(f'{path}: nested deeper than {MAX_NESTING} levels (a params file '
+                             'is node: ros__parameters: name: value)')
     if not isinstance(data, dict):
         raise ParameterError(f'{path}: expected node sections (node: {{ros__parameters: ...}})')
     for node, section in data.items():

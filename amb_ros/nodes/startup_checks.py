@@ -49,7 +49,7 @@ def check_params_files(args):
     for name, rule in _command_params(args, bare=False):
         try:
             yaml.safe_load(rule.split(':=', 1)[1])
-        except yaml.YAMLError:  # rcl would refuse it too, and log a line of its own first
+        except (yaml.YAMLError, RecursionError):  # rcl would refuse it too (its own line first)
             raise named(name, f'cannot parse -p {rule} (the value is YAML: a number, '
                         'true/false, a string or a list [a, b])') from None
 
