@@ -31,7 +31,7 @@ MEMORY_LIMIT = 2 * 2**30  # address space of a command that must not read a devi
 
 
 def small_bag(path):
-    """A valid amb bag of 10 samples; return its folder."""
+    """Write a valid amb bag of 10 samples; return its folder."""
     write_recording(synthetic_recording(0.01, 1000.0), path)
     return path
 
@@ -168,7 +168,7 @@ def header():
 
 
 def killed(tmp_path, body):
-    """A folder with one mcap file of ``body`` after the magic and header, no metadata."""
+    """Make a folder with one mcap file: magic, header, then ``body``; no metadata."""
     folder = tmp_path / 'killed'
     folder.mkdir()
     (folder / 'killed_0.mcap').write_bytes(MAGIC + header() + body)

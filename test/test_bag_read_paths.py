@@ -49,7 +49,7 @@ def same_recording(a, b):
 
 @pytest.fixture(scope='module')
 def runs():
-    """Simulated runs: a law switch; a shadow law; the disk (four coils, two DOFs)."""
+    """Simulate runs with a law switch, a shadow law, and the disk (four coils, two DOFs)."""
     return {
         'switch': simulate(Scenario.load('beam_pid'), 0.15, SWITCH),
         'shadow': simulate(Scenario.load('baloh_beam_product_sine').override(
@@ -119,13 +119,13 @@ def records(data):
 
 
 def without_indexes(data):
-    """The file without its Message Index records (the chunks must be walked)."""
+    """Drop the Message Index records of a file (its chunks must be walked)."""
     kept = [data[a:b] for opcode, a, b in records(data) if opcode != 0x07]
     return data[:8] + b''.join(kept) + data[records(data)[-1][2]:]
 
 
 def broken_index(data, rng):
-    """The file with one Message Index entry pointing into the middle of a message."""
+    """Point one Message Index entry of a file into the middle of a message."""
     data = bytearray(data)
     index = [(a, b) for opcode, a, b in records(data) if opcode == 0x07 and b - a > 40]
     a, _ = index[int(rng.integers(len(index)))]
