@@ -2,16 +2,20 @@
 ``amb bench``: performance, always as a ratio against a baseline measured in the same run.
 
 Sections (``--only``): ``sim`` (real-time factor of amb sim per paper scenario, with and
-without the bag, against a bare compiled RK4 loop of the same plant), ``laws`` (compute time
+without the bag, against a bare compiled RK4 loop of the same plant; then the whole command as
+a user times it, ``bench_command``: end-to-end factor and start-up beside the in-loop factor),
+``laws`` (compute time
 per sample of each law against the PID on the same rig, and of each plant step against the
 beam), ``bag`` (the CDR codec against rosbags' serializer; the bulk bag writer against
 rosbags' Writer fed ready bytes), ``analyze`` (a 60 s, 1 kHz bag against rosbags'
-deserializer), ``network`` (lockstep steps/s of the node network against its transport floor
-(``transport_floor``: the same processes, topics and QoS doing no work) and a bare rclpy chain
-of three processes over the loop's critical path, measured back to back, for the default
-transports, shared memory only, UDP only, best effort, composed, and on SCHED_FIFO where the
-machine permits it; CPU microseconds per sample of every node beside the floor's; realtime
-achieved rate, stale fraction and latency at 500 Hz, 1 kHz, 2 kHz beside the floor's),
+deserializer; a 10 s, 10 kHz bag against reading its bytes and the former record walk,
+``bench_command.bench_read``), ``network`` (lockstep steps/s of the node network against its
+transport floor (``transport_floor``: the same processes, topics and QoS doing no work) and a
+bare rclpy chain of three processes over the loop's critical path, measured back to back, for
+the default transports, shared memory only, UDP only, best effort, composed, and on
+SCHED_FIFO where the machine permits it; CPU microseconds per sample of every node beside the
+floor's; realtime achieved rate, stale fraction and latency at 500 Hz, 1 kHz, 2 kHz beside
+the floor's),
 ``levitate`` (the realtime scenario ``beam_pid_1khz`` for 60 s: rate, stale fraction, margin to
 the backup stops), ``soak`` (the network in realtime for 10 minutes, 1 with ``--quick``,
 ``AMB_SOAK_MINUTES`` to choose: the resident memory slope of every node, from
@@ -558,12 +562,16 @@ def main(args):
     sections = args.only or ['sim', 'laws', 'bag', 'analyze', 'network']
     if 'sim' in sections:
         bench_sim(0.5 if args.quick else 2.0)
+        from .bench_command import bench_command
+        bench_command(args.quick)
     if 'laws' in sections:
         bench_laws(200 if args.quick else 2000)
     if 'bag' in sections:
         bench_bag(5000 if args.quick else 100000)
     if 'analyze' in sections:
         bench_analyze(6.0 if args.quick else 60.0)
+        from .bench_command import bench_read
+        bench_read(2.0 if args.quick else 10.0)
     if 'network' in sections:
         bench_network(args.quick)
     if 'levitate' in sections:
