@@ -5,12 +5,14 @@ Every way to a recording gives the same one.
   ``read_bag`` of the bag it wrote;
 - the chunk decoder of ``read_bag`` against rosbags' Reader on the same bag;
 - a chunk walked record by record (its message indexes removed or broken) against the
-  same chunk read from its indexes.
+  same chunk read from its indexes;
+- what ``amb sim --json`` prints against ``amb analyze --json`` of its bag.
 
 Each is checked field by field on runs with law switches, shadow laws and split files, and
 the metrics of both sides must be equal.
 """
 
+import json
 import struct
 
 import numpy as np
@@ -24,6 +26,7 @@ from amb_ros.core.bag.writer import write_run
 from amb_ros.core.metrics import analyze
 from amb_ros.core.scenario import Scenario
 from amb_ros.core.simulation import simulate
+from amb_ros.tools import cli
 
 SWITCH = [(0.05, 'controller.law:=fl_flux_sum')]
 
@@ -150,3 +153,13 @@ def test_a_chunk_walked_record_by_record_gives_the_indexed_table(seed, tmp_path)
     assert (walked.channels, walked.channel.tolist(), walked.log_time.tolist(),
             walked.size.tolist()) == (indexed[0], indexed[1], indexed[2], indexed[4])
     assert table_tuple(read_mcap(broken_index(data, rng))) == indexed
+
+
+def test_amb_sim_prints_what_amb_analyze_prints_of_its_bag(tmp_path, capsys):
+    bag = str(tmp_path / 'run')
+    assert cli.main(['sim', 'beam_pid', '--duration', '0.1', '--bag', bag, '--json',
+                     '--no-plot', '--at', '0.05', 'controller.law:=fl_flux_sum',
+                     '-p', 'plant.v_max:=9.0']) == 0
+    from_memory = json.loads(capsys.readouterr().out)
+    assert cli.main(['analyze', bag, '--json']) == 0
+    assert json.loads(capsys.readouterr().out) == from_memory
