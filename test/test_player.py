@@ -159,7 +159,7 @@ class LatestSensors:
 @pytest.mark.network
 def test_a_recorder_killed_while_it_records_loses_at_most_a_second_after_recover(
         run_scenario, tmp_path):
-    """kill -9 of the recorder during a real-time replay: ``amb recover`` keeps all but <= 1 s."""
+    """Kill -9 the recorder during a real-time replay: ``amb recover`` keeps all but <= 1 s."""
     run = run_scenario('baloh_beam_product_sine', 6.0, '/**.rate_hz:=1000.0')
     original = write_recording(run, tmp_path / 'original')
     env = env_for(1)

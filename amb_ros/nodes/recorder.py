@@ -385,7 +385,7 @@ class RecorderNode(AmbNode):
 
     def drain(self, spin):
         """
-        Stopped: take what the subscriptions still hold before the bag is closed.
+        Take what the subscriptions still hold once stopped, before the bag is closed.
 
         Spins while messages keep coming (each 50 ms window brings one), ``DRAIN_S`` at most:
         the writers stopped before the recorder (``amb run`` stops it last), so what is queued
