@@ -6,4 +6,7 @@ venv=$("$root/scripts/bootstrap.sh")
 cd "$root"
 "$venv/bin/python" -m flake8 amb_ros test setup.py launch
 "$venv/bin/ament_pep257" amb_ros test setup.py launch > /dev/null || "$venv/bin/ament_pep257" amb_ros test setup.py launch
-exec "$venv/bin/python" -m pytest -q "$@"
+# the kernels compiled (or loaded) once, before two workers share the cache
+"$venv/bin/python" -c 'from amb_ros.core.warmup import compile_kernels; compile_kernels()'
+# two workers: the network tests in order on one (their own group), the rest spread over both
+exec "$venv/bin/python" -m pytest -q -n 2 --dist loadgroup "$@"

@@ -15,6 +15,13 @@ from amb_ros.core.scenario import Scenario
 from amb_ros.core.simulation import simulate
 
 
+def pytest_collection_modifyitems(items):
+    """Keep the network tests together, in order, on one worker (``-n 2 --dist loadgroup``)."""
+    for item in items:
+        if item.get_closest_marker('network') is not None:
+            item.add_marker(pytest.mark.xdist_group('network'))
+
+
 @pytest.fixture(scope='session', autouse=True)
 def compiled_kernels():
     """Compile (or load) the core's kernels once, before any test starts a node."""

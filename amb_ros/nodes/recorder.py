@@ -38,8 +38,8 @@ topic that got no message is added at close with the subscription's QoS.
 
 End of a lockstep run. With ``lockstep_samples`` N (``amb run`` sets it to the run's samples,
 with ``rate_hz``), the recorder follows which samples of each per-sample loop topic it has
-(``core.bag.completeness``). Once the run's last sample is in and every topic it has a writer
-for holds all N (the disturbance node's two N + 2), it logs so, closes the bag and exits 0: that
+(``core.bag.completeness``). Once the run's last sample is in and every such topic it records
+holds all N (the disturbance node's two N + 2), it logs so, closes the bag and exits 0: that
 ends the run (the lockstep plant holds its writers until then, ``hold_at_end``). If the run is
 over (its last sensor sample in, or the plant gone) and no new sample arrives for
 ``DRAIN_STALL_S``, it names each incomplete topic with its count in one error line, closes the
