@@ -11,6 +11,9 @@ import time
 
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
 
 from .diagnostics import Diagnostics, RateMeter
 from .messages import LOOP_QOS
@@ -18,7 +21,7 @@ from .parameters import shorten
 from .scheduling import declare_priority
 from .startup_checks import coerce_overrides, int_for_double
 from .sync import clock_is_timebase
-from ..core.wire import BadMessage
+from ..core.wire import BadMessage, ClockWire
 
 ACK_WAIT_S = 0.5  # longest wait at close for the readers to acknowledge the samples sent [s]
 
@@ -48,6 +51,37 @@ class AmbNode(Node):
         self.summary = {}         # what the start-up line says (rig, rate, timing, law, ...)
         self.realtime_priority = declare_priority(self)
         self.scheduler = 'normal'  # what run_node could set up (scheduling.apply_priority)
+        self.clock_subscription = None
+        if self.get_parameter('use_sim_time').value:
+            self.follow_sim_clock()
+
+    def follow_sim_clock(self):
+        """
+        On sim time, take ``/clock`` through a raw subscription that refuses a bad time.
+
+        rclpy's own time source builds a ``Time`` of every clock message, and a negative one
+        raises inside the executor: the node died. Here a clock that is not a time (negative,
+        short) is refused and counted (``rejected``), the node goes on; same topic and QoS
+        (best effort, depth 1) as rclpy's.
+        """
+        self._time_source.detach_node()
+        self.clock_subscription = self.create_subscription(
+            Clock, '/clock', lambda data: self.accept_clock(self.take(ClockWire, data, '/clock')),
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
+
+    def accept_clock(self, ns):
+        """
+        Set the node's sim time to ``ns`` [ns]; return whether it was a time (not negative).
+
+        ``None`` (a clock ``take`` refused) is ignored.
+        """
+        if ns is None:
+            return False
+        if ns < 0:
+            self.reject('/clock', f'negative time {ns} ns')
+            return False
+        self.get_clock().set_ros_time_override(Time(nanoseconds=ns))
+        return True
 
     def declare_parameters(self, namespace, parameters, ignore_override=False):
         """Declare as rclpy does; an integer override of a double parameter is that double."""

@@ -34,7 +34,7 @@ from .base import AmbNode
 from .lifecycle import run_node
 from .messages import LATCHED_QOS, LOOP_QOS
 from .parameters import declare_params
-from .recorder import message_class
+from .recorder import installed
 from ..core.bag import topics as T
 from ..core.bag.reader import BagError
 from ..core.params import Params, ParameterError, param
@@ -55,14 +55,6 @@ class PlayerParams(Params):
     paused: bool = param(False, '', description='pause playback')
     wait_for_subscribers: int = param(0, '', 0, 1000, 'start once every topic has this many '
                                       'subscribers (0 = at once)', read_only=True)
-
-
-def installed(msgtype):
-    """Return the rclpy class of ``pkg/msg/Name``, or None when it is not installed here."""
-    try:
-        return message_class(msgtype)
-    except (ImportError, AttributeError, ValueError):
-        return None
 
 
 #: Longest wait after the last message for the subscribers' acknowledgements [s].

@@ -59,7 +59,6 @@ from dataclasses import dataclass
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
 
@@ -116,6 +115,14 @@ def message_class(msgtype):
     """Import the rclpy class of ``pkg/msg/Name``."""
     package, _, name = msgtype.split('/')
     return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def installed(msgtype):
+    """Return the rclpy class of ``pkg/msg/Name``, or None when it is not installed here."""
+    try:
+        return message_class(msgtype)
+    except (ImportError, AttributeError, ValueError):
+        return None
 
 
 def _time(duration):
@@ -205,6 +212,7 @@ class RecorderNode(AmbNode):
         self.connections = {}
         self.messages = {}       # per topic: messages written
         self.subscriptions_by_topic = {}
+        self.skipped = set()     # topics whose type is not installed here
         self.law_topic = self.resolve_topic_name(T.ACTIVE_LAW)
         self.clock_topic = self.resolve_topic_name('/clock')
         self.every = topics == ['*']
@@ -225,9 +233,9 @@ class RecorderNode(AmbNode):
         # the clock it records drives its sim time: rclpy's own /clock subscription (a second
         # delivery and a message object per tick) is dropped
         self.drives_clock = self.sim_time and self.clock_topic in self.types
-        self.clock_ns = 0  # the latest recorded clock [ns] (when drives_clock)
-        if self.drives_clock:
-            self._time_source.detach_node()
+        self.recorded_clock_ns = 0  # the latest recorded clock [ns] (when drives_clock)
+        if self.drives_clock:  # one /clock delivery: the recorded one
+            self.destroy_subscription(self.clock_subscription)
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # not sim time: it may stand still
         if self.every or self.pending:
             self.create_timer(0.5, self.discover, clock=wall)
@@ -246,8 +254,19 @@ class RecorderNode(AmbNode):
                             lockstep_samples=samples or None)
 
     def subscribe(self, topic, msgtype):
-        """Open a raw subscription; its bag connection follows at the first message."""
-        if topic in self.types:
+        """
+        Open a raw subscription; its bag connection follows at the first message.
+
+        A type whose rclpy class is not installed here (``tf2_msgs/msg/TFMessage`` without
+        tf2_msgs) is skipped with a one-line note, once; the other topics are recorded.
+        """
+        if topic in self.types or topic in self.skipped:
+            return
+        cls = installed(msgtype)
+        if cls is None:
+            self.skipped.add(topic)
+            self.get_logger().warn(f'{topic} not recorded: its type {msgtype} is not installed '
+                                   'here')
             return
         self.types[topic] = msgtype
         self.stamped[topic] = stamped(self.store, msgtype)
@@ -272,8 +291,8 @@ class RecorderNode(AmbNode):
             if self.writer is None:
                 return
             header = header_ns(data) if self.stamped[topic] else None
-            if topic == self.clock_topic and self.drives_clock and header is not None:
-                self.follow_recorded_clock(header)
+            if topic == self.clock_topic and self.drives_clock and self.accept_clock(header):
+                self.recorded_clock_ns = header
             if self.tracker is not None and self.tracker.note(topic, header):
                 self.progress = time.monotonic()
             stamp = self.bag_time(topic, header)
@@ -289,7 +308,7 @@ class RecorderNode(AmbNode):
             self.written += len(data)
 
         self.subscriptions_by_topic[topic] = self.create_subscription(
-            message_class(msgtype), topic, write, qos, raw=True)
+            cls, topic, write, qos, raw=True)
 
     def connect(self, topic):
         """Add the bag connection of ``topic`` with the QoS its publishers offer."""
@@ -299,22 +318,19 @@ class RecorderNode(AmbNode):
             offered_qos_profiles=offers or [bag_qos(self.qos[topic])])
         return self.connections[topic]
 
-    def follow_recorded_clock(self, ns):
-        """Set the node's sim time from a recorded ``/clock`` message's time ``ns`` [ns]."""
-        self.clock_ns = ns
-        self.get_clock().set_ros_time_override(Time(nanoseconds=ns))
-
     def bag_time(self, topic, header):
         """
         Bag time of a message [ns] (see the module docstring), non-decreasing per topic.
 
-        ``header`` is its header stamp (or a Clock's time) [ns], None when it has none.
+        ``header`` is its header stamp (or a Clock's time) [ns], None when it has none; a
+        negative one (refused as a clock) is no bag time, the message gets the sim clock's.
         """
         if not self.sim_time:
             stamp = time.time_ns()
         else:
-            stamp = self.clock_ns if self.drives_clock else self.get_clock().now().nanoseconds
-            if header is not None and abs(header - stamp) <= STAMP_TRUST_NS:
+            stamp = (self.recorded_clock_ns if self.drives_clock
+                     else self.get_clock().now().nanoseconds)
+            if header is not None and header >= 0 and abs(header - stamp) <= STAMP_TRUST_NS:
                 stamp = header
         last = self.last.get(topic, 0)
         if last - RESTART_NS < stamp < last:  # a message out of order: keep the time order

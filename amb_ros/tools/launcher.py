@@ -21,7 +21,6 @@ import ctypes
 import json
 import os
 import random
-import shutil
 import signal
 import subprocess
 import sys
@@ -36,6 +35,7 @@ from ..core.bag.completeness import bag_completeness, describe_missing
 from ..core.bag.reader import read_bag
 from ..core.params import ParameterError
 from ..core.scenario import NODES, Scenario, node_fqn, normalize_namespace
+from ..nodes import EXECUTABLES
 from ..nodes.scheduling import PRIORITY_MAX
 from .domains import Reservation, max_safe_domain, unsafe_reason
 
@@ -48,10 +48,21 @@ PR_SET_PDEATHSIG = 1    # prctl option (linux/prctl.h)
 
 
 def executable(name):
-    """Command that starts node ``name`` as ``ros2 run amb_ros <name>`` would."""
-    here = Path(sys.executable).parent
-    for candidate in (here / name, shutil.which(name)):
-        if candidate and Path(candidate).is_file():
+    """
+    Command that starts node ``name`` as ``ros2 run amb_ros <name>`` would, never via PATH.
+
+    The scripts are looked for where this very install put them: beside the running
+    interpreter (a virtual environment's ``bin``) and in the ``lib/amb_ros`` of the prefix
+    this package lies in (colcon, ``install_scripts``); else the node's module runs under the
+    running interpreter. A program of the same generic name earlier on PATH (``container``,
+    ``recorder``) is never started with the run's arguments.
+    """
+    if name not in EXECUTABLES:
+        raise ValueError(f'{name!r} is not an amb_ros executable ({", ".join(EXECUTABLES)})')
+    package = Path(__file__).resolve().parents[1]  # <prefix>/lib/pythonX.Y/site-packages/amb_ros
+    for folder in (Path(sys.executable).parent, package.parents[2] / 'amb_ros'):
+        candidate = folder / name
+        if candidate.is_file() and os.access(candidate, os.X_OK):
             return [str(candidate)]
     return [sys.executable, '-m', f'amb_ros.nodes.{name}']
 
