@@ -1,6 +1,8 @@
 """
-Nodes in this process against input that used to end them: a negative ``/clock``, a type that
-is not installed, a program of a node's name earlier on PATH.
+Input that used to end a node: a negative clock, a type not installed, a name on PATH.
+
+Nodes in this process meet a negative ``/clock``, a discovered type that is not installed here,
+and ``amb run`` a program of a node's name earlier on PATH.
 
 Each node runs on this session's own ROS domain (``rosnet``) with bounded waits.
 """
@@ -44,7 +46,7 @@ def ros(tmp_path):
 
 
 def clock_bytes(sec, nsec=0):
-    """A serialized ``rosgraph_msgs/Clock`` (little-endian CDR), any ``sec`` an int32 holds."""
+    """Serialize a ``rosgraph_msgs/Clock`` (little-endian CDR), any ``sec`` an int32 holds."""
     return b'\x00\x01\x00\x00' + struct.pack('<iI', sec, nsec)
 
 
