@@ -175,14 +175,26 @@ def test_a_domain_with_a_node_on_it_is_seen_as_used():
         rclpy.try_shutdown(context=context)
 
 
+def as_a_terminal_starts_it():
+    """
+    Run in the child before exec: SIGINT handled as in a terminal's foreground job.
+
+    A test session started in the background by a script (``stress_tests.sh &``, a CI runner)
+    ignores SIGINT, as POSIX has it for background jobs of a non-interactive shell, and a
+    child inherits an ignored signal across exec: ``amb run`` then never saw the Ctrl-C and
+    ran on for its 60 s (the intermittent failure of this test in full-suite runs).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def amb_run(tmp_path, domain, *extra):
-    """Start ``amb run`` as a terminal would: its own session (process group)."""
+    """Start ``amb run`` as a terminal would: its own session (process group), SIGINT live."""
     amb = [sys.executable, '-m', 'amb_ros.tools.cli']
     return subprocess.Popen(amb + ['run', 'beam_pid', '--timing', 'realtime', '--duration',
                                    '60', '--no-plot', '--json', '--bag',
                                    str(tmp_path / 'bag'), '--domain', str(domain), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=as_a_terminal_starts_it)
 
 
 def children(pid):
