@@ -493,7 +493,7 @@ def run_network(args):
     missing = ''
     if timing == 'lockstep' and steps and not interrupted:
         missing = describe_missing(bag_completeness(data, steps, round(1e9 / scenario.rate_hz())))
-    elif failed:
+    if failed and not missing:  # a recorder that failed for another reason than a gap
         raise ValueError(f'node(s) failed: {failed}; see the logs in {log_dir}')
     annotate_bag(bag, scenario, timing, args.param)
     code = report(bag, scenario.name, args)
