@@ -217,7 +217,9 @@ def test_two_rigs_side_by_side_each_with_its_scenario_clock_and_bag(tmp_path):
             if rig == 'rig1':  # rig2 then joins a domain that already holds rig1's nodes
                 assert domain_nodes(domain, START, namespace='/rig1'), node_logs(tmp_path, rig)
         with pytest.raises(ParameterError, match='already has nodes in /rig1'):
-            free_domain(domain, namespace='rig1')
+            # a probe as long as a loaded machine needs to discover nodes it knows are there
+            free_domain(domain, lambda d, namespace=None: domain_nodes(d, START, namespace),
+                        namespace='rig1')
         for rig in rigs:
             rc, out, err = amb_param(env, 'get', f'/{rig}/plant', 'v_max', timeout=START)
             why = (rig, err, node_logs(tmp_path, rig))

@@ -403,10 +403,14 @@ class RecorderNode(AmbNode):
         """
         Take what the subscriptions still hold once stopped, before the bag is closed.
 
-        Spins while messages keep coming (each 50 ms window brings one), ``DRAIN_S`` at most:
-        the writers stopped before the recorder (``amb run`` stops it last), so what is queued
-        is the tail of the run.
+        Spins while messages keep coming (each 50 ms window brings one), ``DRAIN_S`` at most,
+        once the loop's writers are gone (``amb run`` stops the recorder last, so what is
+        queued then is the tail of the run); not while one still publishes.
         """
+        loop = (self.resolve_topic_name(t) for t in T.PER_SAMPLE_TOPICS)
+        if any(self.subscriptions_by_topic[t].get_publisher_count() for t in loop
+               if t in self.subscriptions_by_topic):
+            return  # a loop writer still runs: what comes now is no tail, the stop cuts it
         deadline = time.monotonic() + DRAIN_S
         before = None
         while time.monotonic() < deadline and before != sum(self.messages.values()):
