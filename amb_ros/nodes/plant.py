@@ -34,6 +34,7 @@ held by the backup bearing. The integrator's work per sample is bounded for any 
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rosgraph_msgs.msg import Clock
@@ -131,6 +132,11 @@ class PlantNode(AmbNode):
         self.subscribe_bytes(JointState, 'voltage', self.on_voltage, INPUT_QOS)
         self.subscribe_bytes(WrenchStamped, 'disturbance', self.on_disturbance, INPUT_QOS)
         self.subscribe_bytes(JointState, 'sensor_injection', self.on_injection, INPUT_QOS)
+        self.recorder_unmatched = None  # what the run's recorder says it has no writer for
+        self.recorder_watch = None
+        if self.expected >= 3:  # a recorder expected: it must have matched every loop writer
+            self.recorder_watch = self.create_subscription(
+                DiagnosticArray, '/diagnostics', self.on_diagnostics, 50)
         stage_changes(self, self.prepare, self.commit)
         self.start_diagnostics()
         self.summary = dict(rig=model, rate_hz=rate, timing=self.timing,
@@ -167,6 +173,33 @@ class PlantNode(AmbNode):
         self.flux_stamp = taken[0]
         if self.state == 'wait_voltage' and self.answered():
             self.lockstep_advance()
+
+    def on_diagnostics(self, msg):
+        """Note which loop topics the recorder of this namespace has no writer for (starting)."""
+        name = self.get_namespace().rstrip('/') + '/recorder'
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if values.get('node') == name and 'writers_unmatched' in values:
+                text = values['writers_unmatched']
+                self.recorder_unmatched = set() if text == 'none' else set(text.split(','))
+
+    def recorder_lacks(self):
+        """
+        List the loop topics the run's recorder has not matched a writer of yet.
+
+        Only when a node named ``recorder`` runs in this namespace (another recorder, such as
+        ``ros2 bag record``, says nothing on ``/diagnostics``); ``None`` until it has said.
+        """
+        ns = self.get_namespace()
+        if ('recorder', ns) not in self.get_node_names_and_namespaces():
+            return []
+        if self.recorder_unmatched is None:
+            return None
+        required = {T.SENSORS, T.TRUTH_ROTOR, T.TRUTH_COILS, T.VOLTAGE, T.FLUX, T.REFERENCE,
+                    T.CONTROLLER_STATE}
+        if self.wait_disturbance:
+            required |= {T.DISTURBANCE, T.SENSOR_INJECTION}
+        return sorted(required & self.recorder_unmatched)
 
     def answered(self):
         """Lockstep: the voltage (and with ``wait_for_flux`` the flux) of sample k are in."""
@@ -340,7 +373,19 @@ class PlantNode(AmbNode):
                 need(f'{pub.topic_name} subscribers', matched, e - 2)
             need(f'{pub.topic_name} subscribers matched', matched,
                  self.count_subscribers(pub.topic_name))
+        if self.recorder_watch is not None:
+            lacks = self.recorder_lacks()
+            if lacks is None:
+                missing.append('the recorder\'s report of its writers')
+            elif lacks:
+                missing.append(f'the recorder\'s writers of {", ".join(lacks)}')
         return missing
+
+    def stop_watching_recorder(self):
+        """Stop reading the recorder's reports: the loop runs."""
+        if self.recorder_watch is not None:
+            self.destroy_subscription(self.recorder_watch)
+            self.recorder_watch = None
 
     def ready_to_start(self, bound=None):
         """
@@ -369,6 +414,7 @@ class PlantNode(AmbNode):
         if self.state != 'starting' or not self.ready_to_start(START_WAIT_S):
             return
         self.start_timer.cancel()
+        self.stop_watching_recorder()
         self.state = 'running'
         self.start_ns = self.get_clock().now().nanoseconds
         self.last_tick = time.monotonic()
@@ -416,6 +462,7 @@ class PlantNode(AmbNode):
             self.finished = True
 
     def lockstep_begin(self):
+        self.stop_watching_recorder()
         self.state = 'running'
         self.began = time.monotonic()
         self.get_logger().info('lockstep: every peer matched; first sample')

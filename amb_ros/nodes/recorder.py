@@ -240,16 +240,19 @@ class RecorderNode(AmbNode):
         if self.every or self.pending:
             self.create_timer(0.5, self.discover, clock=wall)
         self.create_timer(FLUSH_S, self.flush, clock=wall)
+        # the per-sample loop topics it records: resolved name -> relative name
+        self.per_sample = {self.resolve_topic_name(t): t for t in T.PER_SAMPLE_TOPICS
+                           if self.resolve_topic_name(t) in self.types}
         self.tracker = None  # lockstep_samples: which samples of each loop topic are in
         if samples:
-            per_sample = {self.resolve_topic_name(t): t for t in T.PER_SAMPLE_TOPICS}
-            self.tracker = SampleTracker(samples, round(1e9 / rate), {
-                name: loop for name, loop in per_sample.items() if name in self.types})
+            self.tracker = SampleTracker(samples, round(1e9 / rate), self.per_sample)
             self.sensors_topic = self.resolve_topic_name(T.SENSORS)
             self.progress = time.monotonic()
             self.plant_seen = False
             self.create_timer(0.05, self.check_run, clock=wall)
         self.start_diagnostics()
+        self.unmatched = None  # the recorded loop topics without a matched writer, last said
+        self.create_timer(0.1, self.say_unmatched, clock=wall)
         self.summary = dict(path=self.path, storage=storage, topics=topics or None,
                             lockstep_samples=samples or None)
 
@@ -389,9 +392,29 @@ class RecorderNode(AmbNode):
             self.exit_code = 1
             self.finished = True
 
+    def writers_unmatched(self):
+        """Return the per-sample loop topics it records (relative names) with no writer yet."""
+        return [loop for name, loop in self.per_sample.items()
+                if not self.subscriptions_by_topic[name].get_publisher_count()]
+
+    def say_unmatched(self):
+        """
+        Publish the status at once when the set of loop topics without a writer changes.
+
+        The plant, when it expects a recorder, starts only once this recorder has matched the
+        writer of every loop topic (``writers_unmatched`` on ``/diagnostics``): a writer it
+        discovers late cannot hand over what it sent if it stops first (a realtime run, a
+        killed node).
+        """
+        unmatched = self.writers_unmatched()
+        if unmatched != self.unmatched:
+            self.unmatched = unmatched
+            self.diagnostics.publish()
+
     def status(self):
         total = sum(self.messages.values())
-        values = {'path': self.path, 'messages': total, 'topics': len(self.types)}
+        values = {'path': self.path, 'messages': total, 'topics': len(self.types),
+                  'writers_unmatched': ','.join(self.writers_unmatched()) or 'none'}
         level, message = 0, 'recording'
         if self.tracker is not None:
             values['samples_missing'] = describe_missing(self.tracker.counts()) or 'none'

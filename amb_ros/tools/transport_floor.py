@@ -22,8 +22,8 @@ network waits for:
 
 ``python -m amb_ros.tools.transport_floor lockstep|realtime [--rate HZ] [--samples N]
 [--compose] [--priority P]`` prints one JSON line: ``rate`` [samples/s of wall time],
-``stale`` (realtime), ``cpu_us`` per sample and process, ``recorded`` (messages in the bag per
-topic).
+``stale`` (realtime), ``cpu_us`` per sample and process, ``recorded`` (distinct samples in the
+bag per topic: a sample the plant resent counts once).
 """
 
 import argparse
@@ -38,6 +38,7 @@ import threading
 import time
 from pathlib import Path
 
+from ..core.wire import stamp_of
 from .launcher import free_domain, isolated_env
 
 ROLES = ('recorder', 'controller', 'estimator', 'disturbance', 'plant')
@@ -319,8 +320,11 @@ def run(timing, rate=10000.0, samples=3000, compose=False, priority=0, domain=No
     cpu = {r: (cpu1[r] - cpu0[r]) / samples * 1e6 for r in cpu0
            if cpu0[r] is not None and cpu1.get(r) is not None}
     cpu['plant'] = result.pop('plant_cpu_us')
-    with Reader(tmp / 'bag') as bag:
-        recorded = {c.topic: c.msgcount for c in bag.connections}
+    with Reader(tmp / 'bag') as bag:  # distinct samples: a resent one (0.5 s unanswered) once
+        stamps = {c.topic: set() for c in bag.connections}
+        for connection, _, data in bag.messages():
+            stamps[connection.topic].add(stamp_of(data))
+    recorded = {topic: len(s) for topic, s in stamps.items()}
     shutil.rmtree(tmp, ignore_errors=True)
     result.update(cpu_us=cpu, recorded=recorded)
     return result
