@@ -54,19 +54,23 @@ class Network:
         process.send_signal(signal.SIGKILL)
         process.wait(5)
 
-    def wait_run(self, timeout):
+    def wait_run(self, timeout, spin=None):
         """
         Wait until the run is over; return the exit code of the node that ended it (or None).
 
         A lockstep run with a duration is ended by its recorder once it has every sample (the
         plant holds its writers until then); otherwise the plant ends it after its samples.
+        ``spin`` (an in-process peer's) runs between the looks instead of a sleep.
         """
         ender = self.processes['recorder' if self.recorder_ends else 'plant']
         deadline = time.monotonic() + timeout
         while ender.poll() is None and time.monotonic() < deadline:
             if self.processes['plant'].poll() not in (None, 0):
                 return self.processes['plant'].poll()  # the plant timed out or failed
-            time.sleep(0.05)
+            if spin is None:
+                time.sleep(0.05)
+            else:
+                spin()
         return ender.poll()
 
     def close(self):

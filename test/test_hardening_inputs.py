@@ -175,11 +175,7 @@ def test_one_future_sensor_sample_does_not_stop_the_loop(tmp_path):
         for _ in range(3):
             peer.joint('sensors', 10**15, ('A1', 'A2'), **BEAM_SENSORS)
             peer.spin(0.05)
-        code = None
-        deadline = time.monotonic() + 120
-        while code is None and time.monotonic() < deadline:
-            peer.spin(0.1)
-            code = net.processes['recorder'].poll()  # it ends the run with every sample
+        code = net.wait_run(120, spin=lambda: peer.spin(0.1))  # the recorder ends it
         assert code == 0, (code, net.log('plant')[-2000:], net.log('recorder')[-1000:])
         # counted and logged (the sim-time diagnostics stop with the run's clock)
         for node in ('controller', 'flux_estimator'):
@@ -208,11 +204,7 @@ def test_a_burst_of_old_sensor_samples_does_not_take_the_timeline_over(tmp_path)
                         spin=peer.spin)
         for k in range(30):
             peer.joint('sensors', k * 10**6, ('A1', 'A2'), **BEAM_SENSORS)
-        code = None
-        deadline = time.monotonic() + 120
-        while code is None and time.monotonic() < deadline:
-            peer.spin(0.1)
-            code = net.processes['recorder'].poll()  # it ends the run with every sample
+        code = net.wait_run(120, spin=lambda: peer.spin(0.1))  # the recorder ends it
         assert code == 0, (code, net.log('plant')[-2000:], net.log('controller')[-2000:])
         for node in ('controller', 'flux_estimator'):
             assert 'refused (old' in net.log(node), node

@@ -247,8 +247,9 @@ def _lockstep_cpu(name, duration, env, priority=0):
     """
     CPU seconds of every node over a lockstep run of ``duration`` [s] of rig time.
 
-    The plant ends the run by itself: it is reaped with ``os.wait4`` for its own usage; the
-    others are read just before they are stopped.
+    The recorder ends the run once it has every sample: it is reaped with ``os.wait4`` for
+    its own usage; the others (the plant holds its writers until then) are read just before
+    they are stopped.
     """
     from .launcher import start_network, stop, STOP_ORDER
     scenario = Scenario.load(name)
@@ -258,12 +259,12 @@ def _lockstep_cpu(name, duration, env, priority=0):
                                             priority=priority)
         cpu = {}
         try:
-            plant = procs['plant']
-            _, status, usage = os.wait4(plant.pid, 0)
-            plant.returncode = os.waitstatus_to_exitcode(status)
-            cpu['plant'] = usage.ru_utime + usage.ru_stime
+            recorder = procs['recorder']  # it ends a lockstep run once it has every sample
+            _, status, usage = os.wait4(recorder.pid, 0)
+            recorder.returncode = os.waitstatus_to_exitcode(status)
+            cpu['recorder'] = usage.ru_utime + usage.ru_stime
             for node, process in procs.items():
-                if node != 'plant':
+                if node != 'recorder':
                     cpu[node] = cpu_s(process.pid)
         finally:
             for node in STOP_ORDER:
@@ -312,8 +313,8 @@ def _network_run(name, timing, duration, overrides, env, compose=False, priority
         procs, _, params, logs = start_network(scenario, timing, duration, bag,
                                                domain=int(env['ROS_DOMAIN_ID']), compose=compose,
                                                priority=priority)
-        try:
-            procs['plant'].wait(300)
+        try:  # a lockstep run is ended by its recorder (the plant holds its writers)
+            procs['recorder' if timing == 'lockstep' else 'plant'].wait(300)
         except subprocess.TimeoutExpired:
             pass
         finally:
