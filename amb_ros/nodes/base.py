@@ -150,12 +150,14 @@ class AmbNode(Node):
         A reliable writer that goes away takes its unacknowledged samples with it, so a
         recorder still behind the loop would lose the tail of a run. Each loop publisher
         (``LOOP_QOS``) is waited for in turn, ``ACK_WAIT_S`` at most in all (a reader that is
-        gone but not yet unmatched never acknowledges), in lockstep and when the node ended
-        its run itself (a realtime plant after ``run_steps``); not when a signal stops a
-        realtime node, which then exits at once. The low-rate topics are skipped: their
+        gone but not yet unmatched never acknowledges), when the node ended its run itself
+        (a plant after ``run_steps``). A node stopped by a signal exits at once, in lockstep
+        too: a lockstep run with a bag ends once the recorder holds every sample, so nothing
+        is left to acknowledge, and a node whose peer was killed would otherwise wait the
+        whole ``ACK_WAIT_S`` for a reader that is gone. The low-rate topics are skipped: their
         acknowledgements wait for the writer's periodic heartbeat.
         """
-        if getattr(self, 'timing', None) != 'lockstep' and not self.finished:
+        if not self.finished:
             return
         deadline = time.monotonic() + ACK_WAIT_S
         for pub in self.publishers:

@@ -142,6 +142,7 @@ def run_node(factory, args=None, kernels=False):
     partial = []  # the node being built, to name a refused parameter and to destroy it
     code = 0
     started = False
+    executor = None
     try:
         if stop:
             raise KeyboardInterrupt
@@ -192,6 +193,8 @@ def run_node(factory, args=None, kernels=False):
             code = 2
     finally:
         stop.deferred = True  # closing is never interrupted
+        if executor is not None:  # let go of the entities, so that destroying them is real
+            executor.shutdown()
         for node in reversed(nodes):  # a container: the plant first, the recorder last
             node.close()
             node.destroy_node()
@@ -199,10 +202,15 @@ def run_node(factory, args=None, kernels=False):
             with contextlib.suppress(AttributeError):  # rclpy's Node.__init__ itself failed
                 partial[0].destroy_node()
         rclpy.try_shutdown()
+        rclpy.get_default_context().destroy()
         orphan_cleanup(bool(stop))
-    # Everything is closed (the bag finalized, rclpy shut down); skip the interpreter's
-    # teardown: of the compiled kernels 0.3-0.6 s, of a recorder under a flood of messages
-    # ~5 s (rclpy's threads), so a node exits well within a second of SIGINT/SIGTERM.
+    # Everything is closed (the bag finalized, the DDS participant deleted); skip the
+    # interpreter's teardown: of the compiled kernels 0.3-0.6 s, of a recorder under a flood of
+    # messages ~5 s (rclpy's threads), so a node exits well within a second of SIGINT/SIGTERM.
+    # The participant must be deleted first: a process that ends with it alive ends its
+    # threads wherever they are, one of them perhaps holding the lock of a shared-memory
+    # port, and every peer that sends to that port then waits 1 s for the lock (Fast DDS's
+    # timeout on an abandoned lock): a peer stopped just after could not exit within a second.
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)
