@@ -9,6 +9,7 @@ from pathlib import Path
 from amb_ros.core.scenario import Scenario
 from amb_ros.tools.domains import reserve_block
 from amb_ros.tools.launcher import START_ORDER, STOP_ORDER, executable, params_file, stop
+from amb_ros.tools.transports import transport_env
 
 #: This session's block of 5 ROS domains: safe ones (no DDS port in the ephemeral range),
 #: reserved for the session's life, so concurrent sessions and ``amb run`` never share one.
@@ -24,10 +25,12 @@ def isolate():
 class Network:
     """The five nodes of a scenario as processes; every one ended by PID on ``close``."""
 
-    def __init__(self, tmp, name, overrides=(), timing='lockstep', duration=0.0, domain=1):
+    def __init__(self, tmp, name, overrides=(), timing='lockstep', duration=0.0, domain=1,
+                 transport='default'):
         self.domain = BASE_DOMAIN + domain
         self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain),
                         ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        self.env.update(transport_env(transport))
         self.scenario = Scenario.load(name).override(list(overrides)).validate()
         self.bag = Path(tmp) / 'bag'
         self.params = params_file(self.scenario, timing, duration, self.bag, 'mcap')

@@ -42,6 +42,7 @@ from ..core.plant_runner import advance
 from ..core.plants import PLANTS, make_plant
 from ..core.scenario import Scenario
 from ..core.simulation import Loop, simulate
+from .transports import transport_env
 
 PAPER = ['baloh_beam_sum_sine', 'baloh_beam_product_sine', 'queiroz_disk_backstepping',
          'mouille_shaft_inversion', 'mouille_shaft_ideal_actuator', 'tsiotras_zero_bias_clf',
@@ -361,15 +362,16 @@ def fifo_permitted():
 
 
 #: Transport, QoS, composition and scheduling variants measured side by side: (environment of
-#: every process, estimator + controller + disturbance in one container, realtime_priority).
+#: every process, estimator + controller + disturbance in one container, realtime_priority,
+#: DDS transport of ``transports.TRANSPORTS``).
 VARIANTS = {
-    'default (shared memory + UDP), reliable': ({}, False, 0),
-    'shared memory only': ({'FASTDDS_BUILTIN_TRANSPORTS': 'SHM'}, False, 0),
-    'UDP only': ({'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}, False, 0),
-    'best effort': ({'AMB_LOOP_RELIABILITY': 'best_effort'}, False, 0),
-    'composed (--compose)': ({}, True, 0),
-    'SCHED_FIFO 50 (--realtime-priority 50)': ({}, False, 50),
-    'composed + SCHED_FIFO 50': ({}, True, 50),
+    'default (shared memory + UDP), reliable': ({}, False, 0, 'default'),
+    'shared memory only (--transport shm)': ({}, False, 0, 'shm'),
+    'UDP on loopback only (--transport udp)': ({}, False, 0, 'udp'),
+    'best effort': ({'AMB_LOOP_RELIABILITY': 'best_effort'}, False, 0, 'default'),
+    'composed (--compose)': ({}, True, 0, 'default'),
+    'SCHED_FIFO 50 (--realtime-priority 50)': ({}, False, 50, 'default'),
+    'composed + SCHED_FIFO 50': ({}, True, 50, 'default'),
 }
 FIFO = 50  # the realtime priority measured
 
@@ -406,14 +408,15 @@ def bench_network(quick):
               'variants are left out')
     print(f'\n## network lockstep (beam_pid, {steps} samples; EventsExecutor, keep-last 10000, '
           f'CDR bytes)')
-    for label, (values, compose, priority) in VARIANTS.items():
+    for label, (values, compose, priority, transport) in VARIANTS.items():
         if priority and not fifo:
             continue
         with _environ(**values):
-            run_env = dict(env, **values)
+            run_env = dict(env, **values, **transport_env(transport))
             rate, _, data = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], run_env,
                                          compose, priority)
-            floor = _floor('lockstep', samples=steps, compose=compose, priority=priority)
+            floor = _floor('lockstep', samples=steps, compose=compose, priority=priority,
+                           transport=transport)
             loop = _loop_chain(steps, run_env)
         if rate is None:
             print(f'{label:42s}: the network did not finish')

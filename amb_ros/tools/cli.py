@@ -13,6 +13,7 @@ from pathlib import Path
 
 from ..core.bag.errors import BagError
 from ..core.params import ParameterError
+from .transports import TRANSPORTS
 
 
 def _fail(command, message):
@@ -309,6 +310,11 @@ def build_parser():
                            help='run every node on SCHED_FIFO at priority P (1..99; needs '
                                 'CAP_SYS_NICE or an rtprio limit; default 0: the normal '
                                 'scheduler)')
+            p.add_argument('--transport', choices=TRANSPORTS, default='default',
+                           help='DDS transport of every node: Fast DDS\'s default (shared '
+                                'memory + UDP), UDP on loopback only (a node killed with kill '
+                                '-9 leaves no shared-memory port that blocks its peers), or '
+                                'shared memory only')
             p.add_argument('--namespace', metavar='NS',
                            help='run the rig as /NS/<node> (-r __ns:=/NS) on its own clock '
                                 '(-r /clock:=/NS/clock), beside other rigs on one domain')

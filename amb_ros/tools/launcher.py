@@ -38,6 +38,7 @@ from ..core.scenario import NODES, Scenario, node_fqn, normalize_namespace
 from ..nodes import EXECUTABLES
 from ..nodes.scheduling import PRIORITY_MAX
 from .domains import Reservation, max_safe_domain, unsafe_reason
+from .transports import transport_env
 
 START_ORDER = ('recorder', 'controller', 'flux_estimator', 'disturbance', 'plant')
 STOP_ORDER = ('plant', 'disturbance', 'controller', 'flux_estimator', 'recorder')
@@ -67,11 +68,17 @@ def executable(name):
     return [sys.executable, '-m', f'amb_ros.nodes.{name}']
 
 
-def isolated_env(domain=None):
-    """Environment of the child processes: own ROS domain, discovery on localhost only."""
+def isolated_env(domain=None, transport='default'):
+    """
+    Environment of the child processes: own ROS domain, traffic on this host only.
+
+    ``transport`` (``transports.TRANSPORTS``): Fast DDS's default (shared memory + UDP, with
+    localhost discovery), or a profile of UDP on loopback or shared memory only.
+    """
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain if domain is not None else random.randint(*DOMAINS))
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.update(transport_env(transport))
     env.setdefault('PYTHONUNBUFFERED', '1')
     return env
 
@@ -368,7 +375,7 @@ def _compile_kernels():
 
 
 def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, log_dir=None,
-                  compose=False, priority=0):
+                  compose=False, priority=0, transport='default'):
     """
     Start the five nodes; return ``(processes, env, params path, log folder)``.
 
@@ -399,11 +406,13 @@ def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, 
         Run the ``COMPOSED`` nodes in one process.
     priority : int
         ``realtime_priority`` of every node (0: the normal scheduler).
+    transport : str
+        DDS transport of every node (``transports.TRANSPORTS``).
 
     """
     _compile_kernels()  # the nodes then load the cache instead of compiling
     namespace = scenario.namespace
-    env = isolated_env(free_domain(domain, namespace=namespace))
+    env = isolated_env(free_domain(domain, namespace=namespace), transport)
     params = params_file(scenario, timing, duration, bag, storage, namespace, priority)
     processes = {}
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='amb_run_logs_'))
@@ -449,7 +458,7 @@ def run_network(args):
         processes, env, params, log_dir = start_network(
             scenario, timing, duration, bag, args.storage, args.domain,
             compose=getattr(args, 'compose', False),
-            priority=priority)
+            priority=priority, transport=getattr(args, 'transport', 'default'))
     except KeyboardInterrupt:
         print('amb run: interrupted before the nodes ran', file=sys.stderr)
         return 130

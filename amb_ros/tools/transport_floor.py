@@ -273,9 +273,12 @@ def role_main(args):
     return 0
 
 
-def run(timing, rate=10000.0, samples=3000, compose=False, priority=0, domain=None):
+def run(timing, rate=10000.0, samples=3000, compose=False, priority=0, domain=None,
+        transport='default'):
     """
     Run the floor once; return its figures (``rate``, ``stale``, ``cpu_us``, ``recorded``).
+
+    ``transport``: the DDS transport of every process (``transports.TRANSPORTS``).
 
     ``cpu_us``: CPU time per sample [us] of each process from the plant's first sample to its
     last (the plant's own by ``process_time``, the others from ``/proc``).
@@ -283,7 +286,7 @@ def run(timing, rate=10000.0, samples=3000, compose=False, priority=0, domain=No
     from rosbags.rosbag2 import Reader
 
     from .bench import cpu_s
-    env = isolated_env(free_domain(domain))
+    env = isolated_env(free_domain(domain), transport)
     tmp = Path(tempfile.mkdtemp(prefix='amb_floor_'))
     base = [sys.executable, '-m', 'amb_ros.tools.transport_floor', timing, '--rate', str(rate),
             '--samples', str(samples), '--priority', str(priority), '--bag', str(tmp / 'bag')]
