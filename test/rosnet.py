@@ -8,8 +8,8 @@ from pathlib import Path
 
 from amb_ros.core.scenario import Scenario
 from amb_ros.tools.domains import reserve_block
-from amb_ros.tools.launcher import START_ORDER, STOP_ORDER, executable, params_file, stop
-from amb_ros.tools.transports import transport_env
+from amb_ros.tools.launcher import (executable, isolated_env, params_file, START_ORDER, stop,
+                                    STOP_ORDER)
 
 #: This session's block of 5 ROS domains: safe ones (no DDS port in the ephemeral range),
 #: reserved for the session's life, so concurrent sessions and ``amb run`` never share one.
@@ -28,9 +28,7 @@ class Network:
     def __init__(self, tmp, name, overrides=(), timing='lockstep', duration=0.0, domain=1,
                  transport='default'):
         self.domain = BASE_DOMAIN + domain
-        self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain),
-                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-        self.env.update(transport_env(transport))
+        self.env = isolated_env(self.domain, transport)
         self.scenario = Scenario.load(name).override(list(overrides)).validate()
         self.bag = Path(tmp) / 'bag'
         self.params = params_file(self.scenario, timing, duration, self.bag, 'mcap')
