@@ -82,6 +82,28 @@ class Probe:
         rclpy.try_shutdown(context=self.context)
 
 
+def kill_and_restart_controller(net, probe, down, back_within):
+    """
+    Kill the controller with kill -9 and start it again; return the plant's samples then.
+
+    The plant's watchdog must trip; ``down`` seconds later the controller starts again, and
+    the watchdog must clear within ``back_within`` seconds. Returned: the plant's sample
+    counts at the kill and at the restart.
+    """
+    killed_at = int(probe.diagnostics['/plant']['sample'])
+    net.kill('controller')
+    assert wait_for(lambda: probe.diagnostics['/plant'].get('watchdog') == 'True', 10,
+                    spin=probe.spin), probe.diagnostics.get('/plant')
+    assert int(probe.diagnostics['/plant']['watchdog_trips']) >= 1
+    probe.spin(down)
+    restarted_at = int(probe.diagnostics['/plant']['sample'])
+    net.start('controller')
+    assert wait_for(lambda: probe.diagnostics['/plant'].get('watchdog') == 'False',
+                    back_within, spin=probe.spin), (probe.diagnostics,
+                                                    net.log('controller')[-1500:])
+    return killed_at, restarted_at
+
+
 def amb_param(net, *words):
     return subprocess.run([sys.executable, '-m', 'amb_ros.tools.cli', 'param', *words,
                            '--timeout', '10'], capture_output=True, text=True, timeout=60,

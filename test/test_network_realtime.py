@@ -15,7 +15,7 @@ import pytest
 from amb_ros.core.bag.reader import read_bag
 from amb_ros.tools.launcher import executable
 from rosnet import Network, isolate, wait_for
-from test_network import REALTIME_BEAM, Probe
+from test_network import kill_and_restart_controller, Probe, REALTIME_BEAM
 
 pytestmark = pytest.mark.network  # every test here starts ROS nodes
 
@@ -29,16 +29,7 @@ def test_realtime_500hz_levitates_loses_nothing_and_survives_a_controller_kill(t
         assert wait_for(lambda: probe.diagnostics.get('/controller', {}).get('samples', '0')
                         > '0', 60, spin=probe.spin)
         probe.spin(5.0)
-        killed_at = int(probe.diagnostics['/plant']['sample'])
-        net.kill('controller')
-        assert wait_for(lambda: probe.diagnostics['/plant'].get('watchdog') == 'True', 10,
-                        spin=probe.spin), probe.diagnostics.get('/plant')
-        assert int(probe.diagnostics['/plant']['watchdog_trips']) >= 1
-        probe.spin(1.0)
-        restarted_at = int(probe.diagnostics['/plant']['sample'])
-        net.start('controller')
-        assert wait_for(lambda: probe.diagnostics['/plant'].get('watchdog') == 'False', 90,
-                        spin=probe.spin), (probe.diagnostics, net.log('controller')[-1500:])
+        killed_at, restarted_at = kill_and_restart_controller(net, probe, 1.0, 90)
         probe.spin(5.0)
     finally:
         probe.close()

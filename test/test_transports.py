@@ -16,7 +16,7 @@ import pytest
 from amb_ros.core.bag.reader import read_bag
 from amb_ros.tools.transports import profile_path, profile_text, TRANSPORTS, transport_env
 from rosnet import Network, isolate, wait_for
-from test_network import Probe, REALTIME_BEAM
+from test_network import kill_and_restart_controller, Probe, REALTIME_BEAM
 
 NS = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
 
@@ -68,12 +68,7 @@ def test_a_rig_on_udp_maps_no_shared_memory_and_resumes_after_a_controller_kill(
         for name, process in net.processes.items():
             assert not shared_memory_maps(process.pid), name
         probe.spin(2.0)
-        net.kill('controller')
-        assert wait_for(lambda: probe.diagnostics['/plant'].get('watchdog') == 'True', 10,
-                        spin=probe.spin), probe.diagnostics.get('/plant')
-        net.start('controller')
-        assert wait_for(lambda: probe.diagnostics['/plant'].get('watchdog') == 'False', 60,
-                        spin=probe.spin), (probe.diagnostics, net.log('controller')[-1500:])
+        kill_and_restart_controller(net, probe, 0.0, 60)
         probe.spin(2.0)
     finally:
         probe.close()
@@ -82,4 +77,4 @@ def test_a_rig_on_udp_maps_no_shared_memory_and_resumes_after_a_controller_kill(
     assert np.all(np.diff(data.joint('sensors').stamp_ns) == int(1e9 / 500))  # nothing lost
     voltage = data.joint('voltage').stamp_ns
     gap = int(np.argmax(np.diff(voltage)))
-    assert voltage[-1] - voltage[gap + 1] > 1.5e9  # voltages again, for the last 2 s
+    assert voltage[-1] - voltage[gap + 1] > 1.5e9  # voltages again: the last 2 s of spin

@@ -195,10 +195,9 @@ class PlantNode(AmbNode):
             return []
         if self.recorder_unmatched is None:
             return None
-        required = {T.SENSORS, T.TRUTH_ROTOR, T.TRUTH_COILS, T.VOLTAGE, T.FLUX, T.REFERENCE,
-                    T.CONTROLLER_STATE}
-        if self.wait_disturbance:
-            required |= {T.DISTURBANCE, T.SENSOR_INJECTION}
+        required = set(T.PER_SAMPLE_TOPICS)
+        if not self.wait_disturbance:  # no disturbance node: its topics may stay unmatched
+            required -= set(T.LEAD_TOPICS)
         return sorted(required & self.recorder_unmatched)
 
     def answered(self):

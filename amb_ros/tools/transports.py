@@ -15,6 +15,7 @@ therefore chosen by a Fast DDS participant profile (``FASTRTPS_DEFAULT_PROFILES_
 """
 
 import os
+import tempfile
 from pathlib import Path
 
 #: Transport choices of ``amb run --transport`` (and of ``amb bench``'s rows).
@@ -62,7 +63,6 @@ def profile_path(name, folder=None):
         when its text differs, so runs side by side share it.
 
     """
-    import tempfile
     folder = Path(folder or Path(tempfile.gettempdir()) / 'amb_ros_transports')
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f'fastdds_{name}.xml'
