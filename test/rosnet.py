@@ -8,6 +8,7 @@ from pathlib import Path
 
 from amb_ros.core.scenario import Scenario
 from amb_ros.tools.domains import reserve_block
+from amb_ros.tools.transports import DEFAULT_TRANSPORT
 from amb_ros.tools.launcher import (executable, isolated_env, params_file, START_ORDER, stop,
                                     STOP_ORDER)
 
@@ -26,7 +27,7 @@ class Network:
     """The five nodes of a scenario as processes; every one ended by PID on ``close``."""
 
     def __init__(self, tmp, name, overrides=(), timing='lockstep', duration=0.0, domain=1,
-                 transport='default'):
+                 transport=DEFAULT_TRANSPORT):
         self.domain = BASE_DOMAIN + domain
         self.env = isolated_env(self.domain, transport)
         self.scenario = Scenario.load(name).override(list(overrides)).validate()

@@ -46,7 +46,7 @@ from amb_ros.core.bag.writer import (LATCHED_OFFER, LOOP_OFFER, offered_qos, ope
                                      typestore, write_recording)
 from amb_ros.core.scenario import Scenario
 from amb_ros.core.simulation import simulate
-from amb_ros.nodes.messages import LATCHED_QOS as LATCHED, LOOP_QOS as LOOP
+from amb_ros.nodes.messages import input_qos, LATCHED_QOS as LATCHED, LOOP_QOS as LOOP
 from amb_ros.tools.info import bag_info
 from amb_ros.tools.launcher import executable, stop
 from rosnet import BASE_DOMAIN, Network, isolate, wait_for
@@ -428,3 +428,16 @@ def test_a_killed_split_recording_is_recovered_file_after_file(tmp_path):
     assert 3 * 600 <= count == len(again) < len(messages)
     assert sorted(again) == sorted(messages[:count])  # every message of the complete files
     assert qos['/controller/active_law'] == [LATCHED_OFFER]
+
+
+def test_loop_inputs_are_reliable_in_lockstep_and_best_effort_in_realtime():
+    lockstep, realtime = input_qos('lockstep'), input_qos('realtime')
+    # lockstep needs every sample in order; a realtime law needs the newest, and a reliable
+    # volatile reader joining a deep transient-local writer walks its history first
+    assert lockstep.reliability == ReliabilityPolicy.RELIABLE
+    assert realtime.reliability == ReliabilityPolicy.BEST_EFFORT
+    for qos in (lockstep, realtime):  # the newest samples, none from before the reader joined
+        assert qos.durability == DurabilityPolicy.VOLATILE and qos.depth <= 10
+    # what the recorder needs stays on the writers: reliable, transient local
+    assert (LOOP.reliability, LOOP.durability) == (ReliabilityPolicy.RELIABLE,
+                                                   DurabilityPolicy.TRANSIENT_LOCAL)

@@ -8,6 +8,7 @@ is ended by its PID.
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,14 +23,25 @@ pytestmark = pytest.mark.network  # every test here starts ROS nodes
 isolate()
 
 
+def shared_memory_maps(pid):
+    """Fast DDS shared-memory segments that process ``pid`` has mapped."""
+    maps = Path(f'/proc/{pid}/maps').read_text().splitlines()
+    return {line.split()[-1] for line in maps if '/dev/shm/fastrtps' in line}
+
+
 def test_realtime_500hz_levitates_loses_nothing_and_survives_a_controller_kill(tmp_path):
+    # on the default transport (UDP on loopback): a crashed node leaves no shared memory behind
     net = Network(tmp_path, 'beam_pid', REALTIME_BEAM, 'realtime', domain=3)
     probe = Probe(net.domain)
     try:
         assert wait_for(lambda: probe.diagnostics.get('/controller', {}).get('samples', '0')
                         > '0', 60, spin=probe.spin)
+        for name, process in net.processes.items():
+            assert not shared_memory_maps(process.pid), name
         probe.spin(5.0)
-        killed_at, restarted_at = kill_and_restart_controller(net, probe, 1.0, 90)
+        # started again, the controller meets the plant and gets its next sample within 30 s
+        # (before: a reliable reader walked the plant's history first, 2-17 s after matching)
+        killed_at, restarted_at = kill_and_restart_controller(net, probe, 1.0, 30)
         probe.spin(5.0)
     finally:
         probe.close()

@@ -18,7 +18,7 @@ from std_msgs.msg import String
 
 from .base import AmbNode
 from .lifecycle import run_node
-from .messages import INPUT_QOS, LATCHED_QOS, LOOP_QOS, sensor_wire
+from .messages import input_qos, LATCHED_QOS, LOOP_QOS, sensor_wire
 from .parameters import declare_params, declare_rig, declare_structural, stage_changes
 from ..core.bag import topics as T
 from ..core.controller_core import ControllerCore, ControllerParams
@@ -63,8 +63,9 @@ class ControllerNode(AmbNode):
         self.pub_law = self.create_publisher(String, 'controller/active_law', LATCHED_QOS)
         self.pub_state = self.create_publisher(JointState, 'controller/state', LOOP_QOS)
         self.pub_shadow = {}
-        self.subscribe_bytes(JointState, 'sensors', self.on_sensors, INPUT_QOS)
-        self.subscribe_bytes(JointState, 'flux', self.on_flux, INPUT_QOS)
+        inputs = input_qos(self.timing)
+        self.subscribe_bytes(JointState, 'sensors', self.on_sensors, inputs)
+        self.subscribe_bytes(JointState, 'flux', self.on_flux, inputs)
         stage_changes(self, self.core.prepare, self.core.commit)
         self.start_diagnostics()
         self.summary = dict(rig=model, rate_hz=rate, timing=self.timing, law=params.law,

@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 
 from .base import AmbNode
 from .lifecycle import run_node
-from .messages import INPUT_QOS, LOOP_QOS
+from .messages import input_qos, LOOP_QOS
 from .parameters import declare_params, declare_structural, stage_changes
 from ..core.bag import topics as T
 from ..core.disturbances import DisturbanceGenerator, DisturbanceParams
@@ -53,7 +53,7 @@ class DisturbanceNode(AmbNode):
         self.summary = dict(rig=model, rate_hz=rate, timing=self.timing, kind=params.kind,
                             channel=params.channel)
         if self.timing == 'lockstep':
-            self.subscribe_bytes(Clock, '/clock', self.on_clock, INPUT_QOS)
+            self.subscribe_bytes(Clock, '/clock', self.on_clock, input_qos(self.timing))
         else:
             self.create_timer(self.period_ns * 1e-9, self.on_timer)
 

@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 
 from .base import AmbNode
 from .lifecycle import run_node
-from .messages import INPUT_QOS, LOOP_QOS, sensor_wire
+from .messages import input_qos, INPUT_QOS, LOOP_QOS, sensor_wire
 from .parameters import declare_params, declare_rig, declare_structural, stage_changes
 from ..core.bag import topics as T
 from ..core.estimators import EstimatorParams, FluxEstimator
@@ -26,11 +26,12 @@ from ..core.signals import Measurement
 from ..core.wire import JointWire
 from .sync import ACCEPTED, COMMAND_MAX, REPEAT, RESTART, SampleJoin, window_gate
 
-#: The voltage subscription: transient local, so one made while the loop runs gets the last
-#: voltages the controller sent (the one of the sample before included).
-VOLTAGE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=INPUT_QOS.depth,
-                         reliability=INPUT_QOS.reliability,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The lockstep voltage subscription: transient local, so one made while the loop runs gets the
+#: last voltages the controller sent (the one of the sample before included). In realtime the
+#: estimator takes the latest voltage and subscribes like to any input.
+LOCKSTEP_VOLTAGE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=INPUT_QOS.depth,
+                                  reliability=INPUT_QOS.reliability,
+                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class FluxEstimatorNode(AmbNode):
@@ -57,7 +58,7 @@ class FluxEstimatorNode(AmbNode):
                                            {'effort': (-COMMAND_MAX, COMMAND_MAX)}),
                       T.FLUX: JointWire(T.FLUX, plant.COILS, plant.NAME)}
         self.pub = self.create_publisher(JointState, 'flux', LOOP_QOS)
-        self.subscribe_bytes(JointState, 'sensors', self.on_sensors, INPUT_QOS)
+        self.subscribe_bytes(JointState, 'sensors', self.on_sensors, input_qos(self.timing))
         self.voltage_sub = None
         self.follow_method(params.method)
         stage_changes(self, self.estimator.prepare, self.commit)
@@ -67,8 +68,8 @@ class FluxEstimatorNode(AmbNode):
     def follow_method(self, method):
         """Subscribe to ``voltage`` once a method that propagates with it is chosen."""
         if method == 'blended' and self.voltage_sub is None:
-            self.voltage_sub = self.subscribe_bytes(JointState, 'voltage', self.on_voltage,
-                                                    VOLTAGE_QOS)
+            qos = LOCKSTEP_VOLTAGE_QOS if self.timing == 'lockstep' else input_qos(self.timing)
+            self.voltage_sub = self.subscribe_bytes(JointState, 'voltage', self.on_voltage, qos)
 
     def commit(self, prepared):
         """Commit a parameter set (``EstimatorParams``, applied at the next sample)."""

@@ -19,7 +19,7 @@ from ..core.wire import JointWire
 #: over 1000 samples behind at the start of a lockstep run, and keep-last 1000 lost its first).
 #: Transient local hands that history to a reader that matches late: the recorder subscribes
 #: with this profile, so it gets the samples of a node it matched after they were sent. The
-#: loop nodes' own inputs are volatile (``INPUT_QOS``): a restarted node starts from the present
+#: loop nodes' own inputs are volatile (``input_qos``): a restarted node starts from the present
 #: sample.
 #: ``AMB_LOOP_RELIABILITY=best_effort`` switches the loop topics to best effort, for the
 #: measurement of what reliability costs (``amb bench``); reliable is the choice.
@@ -33,13 +33,31 @@ RELIABILITY = _CHOICES[_CHOSEN]
 LOOP_DEPTH = 10000
 LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOOP_DEPTH, reliability=RELIABILITY,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: Subscriptions of the loop nodes: shallow, so a node that fell behind works on the newest
-#: samples instead of a backlog (deep queues made the realtime loop unstable).
+#: Subscriptions of the loop nodes in lockstep: reliable, every sample in order; shallow, so a
+#: node that fell behind works on the newest samples instead of a backlog (deep queues made the
+#: realtime loop unstable).
 INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=RELIABILITY,
                        durability=DurabilityPolicy.VOLATILE)
+#: Subscriptions of the loop nodes in realtime: best effort. A realtime law wants the newest
+#: sample, not the repair of a lost one. And a reliable volatile reader that joins a deep
+#: transient-local writer late (a restarted node) has to walk the writer's whole history first:
+#: the writer's first GAP, sent before the reader had matched it, is lost, and the reader then
+#: asks for at most 256 sequence numbers per heartbeat, delivering nothing newer meanwhile. A
+#: controller restarted beside a 500 Hz plant (history 10000) got its first sample 2-17 s after
+#: it matched; a best-effort reader gets the next sample the writer sends.
+REALTIME_INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                                reliability=ReliabilityPolicy.BEST_EFFORT,
+                                durability=DurabilityPolicy.VOLATILE)
+
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def input_qos(timing):
+    """QoS of a loop node's inputs in ``timing`` (``lockstep`` or ``realtime``)."""
+    return REALTIME_INPUT_QOS if timing == 'realtime' else INPUT_QOS
+
 
 #: Physical range of a measured air gap [m]: positive, and below a metre on any rig.
 GAP_RANGE = (0.0, 1.0)

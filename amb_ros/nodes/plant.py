@@ -42,7 +42,7 @@ from sensor_msgs.msg import JointState
 
 from .base import AmbNode
 from .lifecycle import run_node
-from .messages import INPUT_QOS, LOOP_QOS
+from .messages import input_qos, LOOP_QOS
 from .parameters import declare_params, declare_rig, declare_structural, stage_changes
 from ..core.bag import topics as T
 from ..core.plant_runner import PlantRunner
@@ -129,9 +129,10 @@ class PlantNode(AmbNode):
         self.pub_sensors = self.create_publisher(JointState, 'sensors', LOOP_QOS)
         self.pub_rotor = self.create_publisher(JointState, 'truth/rotor', LOOP_QOS)
         self.pub_coils = self.create_publisher(JointState, 'truth/coils', LOOP_QOS)
-        self.subscribe_bytes(JointState, 'voltage', self.on_voltage, INPUT_QOS)
-        self.subscribe_bytes(WrenchStamped, 'disturbance', self.on_disturbance, INPUT_QOS)
-        self.subscribe_bytes(JointState, 'sensor_injection', self.on_injection, INPUT_QOS)
+        inputs = input_qos(self.timing)
+        self.subscribe_bytes(JointState, 'voltage', self.on_voltage, inputs)
+        self.subscribe_bytes(WrenchStamped, 'disturbance', self.on_disturbance, inputs)
+        self.subscribe_bytes(JointState, 'sensor_injection', self.on_injection, inputs)
         self.recorder_unmatched = None  # what the run's recorder says it has no writer for
         self.recorder_watch = None
         if self.expected >= 3:  # a recorder expected: it must have matched every loop writer
@@ -146,7 +147,7 @@ class PlantNode(AmbNode):
         else:
             self.pub_clock = self.create_publisher(Clock, '/clock', LOOP_QOS)
             if self.wait_flux:
-                self.subscribe_bytes(JointState, 'flux', self.on_flux, INPUT_QOS)
+                self.subscribe_bytes(JointState, 'flux', self.on_flux, inputs)
             self.create_timer(0.01, self.lockstep_watch)
 
     # -- inputs ----------------------------------------------------------------------------

@@ -42,7 +42,6 @@ from ..core.plant_runner import advance
 from ..core.plants import PLANTS, make_plant
 from ..core.scenario import Scenario
 from ..core.simulation import Loop, simulate
-from .transports import transport_env
 
 PAPER = ['baloh_beam_sum_sine', 'baloh_beam_product_sine', 'queiroz_disk_backstepping',
          'mouille_shaft_inversion', 'mouille_shaft_ideal_actuator', 'tsiotras_zero_bias_clf',
@@ -365,13 +364,13 @@ def fifo_permitted():
 #: every process, estimator + controller + disturbance in one container, realtime_priority,
 #: DDS transport of ``transports.TRANSPORTS``).
 VARIANTS = {
-    'default (shared memory + UDP), reliable': ({}, False, 0, 'default'),
+    'default (UDP on loopback), reliable': ({}, False, 0, 'udp'),
+    'Fast DDS\'s own (--transport fastdds)': ({}, False, 0, 'fastdds'),
     'shared memory only (--transport shm)': ({}, False, 0, 'shm'),
-    'UDP on loopback only (--transport udp)': ({}, False, 0, 'udp'),
-    'best effort': ({'AMB_LOOP_RELIABILITY': 'best_effort'}, False, 0, 'default'),
-    'composed (--compose)': ({}, True, 0, 'default'),
-    'SCHED_FIFO 50 (--realtime-priority 50)': ({}, False, 50, 'default'),
-    'composed + SCHED_FIFO 50': ({}, True, 50, 'default'),
+    'best effort': ({'AMB_LOOP_RELIABILITY': 'best_effort'}, False, 0, 'udp'),
+    'composed (--compose)': ({}, True, 0, 'udp'),
+    'SCHED_FIFO 50 (--realtime-priority 50)': ({}, False, 50, 'udp'),
+    'composed + SCHED_FIFO 50': ({}, True, 50, 'udp'),
 }
 FIFO = 50  # the realtime priority measured
 
@@ -400,7 +399,8 @@ def bench_network(quick):
     executor and scheduler, no work); the bare three-process chain over the critical path.
     """
     from .launcher import free_domain, isolated_env
-    env = isolated_env(free_domain())
+    domain = free_domain()
+    env = isolated_env(domain)
     steps = 600 if quick else 6000
     fifo = fifo_permitted()
     if not fifo:
@@ -412,7 +412,7 @@ def bench_network(quick):
         if priority and not fifo:
             continue
         with _environ(**values):
-            run_env = dict(env, **values, **transport_env(transport))
+            run_env = dict(isolated_env(domain, transport), **values)
             rate, _, data = _network_run('beam_pid', 'lockstep', steps / 10000.0, [], run_env,
                                          compose, priority)
             floor = _floor('lockstep', samples=steps, compose=compose, priority=priority,

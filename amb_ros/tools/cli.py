@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..core.bag.errors import BagError
 from ..core.params import ParameterError
-from .transports import TRANSPORTS
+from .transports import DEFAULT_TRANSPORT, TRANSPORTS
 
 
 def _fail(command, message):
@@ -310,11 +310,12 @@ def build_parser():
                            help='run every node on SCHED_FIFO at priority P (1..99; needs '
                                 'CAP_SYS_NICE or an rtprio limit; default 0: the normal '
                                 'scheduler)')
-            p.add_argument('--transport', choices=TRANSPORTS, default='default',
-                           help='DDS transport of every node: Fast DDS\'s default (shared '
-                                'memory + UDP), UDP on loopback only (a node killed with kill '
-                                '-9 leaves no shared-memory port that blocks its peers), or '
-                                'shared memory only')
+            p.add_argument('--transport', choices=TRANSPORTS, default=DEFAULT_TRANSPORT,
+                           help='DDS transport of every node: UDP on loopback only (default: '
+                                'a node restarted after a crash gets the next sample), Fast '
+                                'DDS\'s own (shared memory + UDP; cheaper, but a crashed '
+                                'node\'s shared-memory port can starve the one started in its '
+                                'place for seconds), or shared memory only')
             p.add_argument('--namespace', metavar='NS',
                            help='run the rig as /NS/<node> (-r __ns:=/NS) on its own clock '
                                 '(-r /clock:=/NS/clock), beside other rigs on one domain')

@@ -38,7 +38,7 @@ from ..core.scenario import NODES, Scenario, node_fqn, normalize_namespace
 from ..nodes import EXECUTABLES
 from ..nodes.scheduling import PRIORITY_MAX
 from .domains import Reservation, max_safe_domain, unsafe_reason
-from .transports import transport_env
+from .transports import DEFAULT_TRANSPORT, transport_env
 
 START_ORDER = ('recorder', 'controller', 'flux_estimator', 'disturbance', 'plant')
 STOP_ORDER = ('plant', 'disturbance', 'controller', 'flux_estimator', 'recorder')
@@ -68,12 +68,13 @@ def executable(name):
     return [sys.executable, '-m', f'amb_ros.nodes.{name}']
 
 
-def isolated_env(domain=None, transport='default'):
+def isolated_env(domain=None, transport=DEFAULT_TRANSPORT):
     """
     Environment of the child processes: own ROS domain, traffic on this host only.
 
-    ``transport`` (``transports.TRANSPORTS``): Fast DDS's default (shared memory + UDP, with
-    localhost discovery), or a profile of UDP on loopback or shared memory only.
+    ``transport`` (``transports.TRANSPORTS``): UDP on loopback (the default) or shared memory
+    only, each by a Fast DDS profile with subnet discovery, or Fast DDS's own (shared memory +
+    UDP, localhost discovery).
     """
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain if domain is not None else random.randint(*DOMAINS))
@@ -375,7 +376,7 @@ def _compile_kernels():
 
 
 def start_network(scenario, timing, duration, bag, storage='mcap', domain=None, log_dir=None,
-                  compose=False, priority=0, transport='default'):
+                  compose=False, priority=0, transport=DEFAULT_TRANSPORT):
     """
     Start the five nodes; return ``(processes, env, params path, log folder)``.
 
@@ -458,7 +459,7 @@ def run_network(args):
         processes, env, params, log_dir = start_network(
             scenario, timing, duration, bag, args.storage, args.domain,
             compose=getattr(args, 'compose', False),
-            priority=priority, transport=getattr(args, 'transport', 'default'))
+            priority=priority, transport=getattr(args, 'transport', DEFAULT_TRANSPORT))
     except KeyboardInterrupt:
         print('amb run: interrupted before the nodes ran', file=sys.stderr)
         return 130

@@ -40,6 +40,7 @@ from pathlib import Path
 
 from ..core.wire import stamp_of
 from .launcher import free_domain, isolated_env
+from .transports import DEFAULT_TRANSPORT
 
 ROLES = ('recorder', 'controller', 'estimator', 'disturbance', 'plant')
 COMPOSED = ('estimator', 'controller', 'disturbance')
@@ -274,7 +275,7 @@ def role_main(args):
 
 
 def run(timing, rate=10000.0, samples=3000, compose=False, priority=0, domain=None,
-        transport='default'):
+        transport=None):
     """
     Run the floor once; return its figures (``rate``, ``stale``, ``cpu_us``, ``recorded``).
 
@@ -286,7 +287,7 @@ def run(timing, rate=10000.0, samples=3000, compose=False, priority=0, domain=No
     from rosbags.rosbag2 import Reader
 
     from .bench import cpu_s
-    env = isolated_env(free_domain(domain), transport)
+    env = isolated_env(free_domain(domain), transport or DEFAULT_TRANSPORT)
     tmp = Path(tempfile.mkdtemp(prefix='amb_floor_'))
     base = [sys.executable, '-m', 'amb_ros.tools.transport_floor', timing, '--rate', str(rate),
             '--samples', str(samples), '--priority', str(priority), '--bag', str(tmp / 'bag')]

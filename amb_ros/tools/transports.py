@@ -1,5 +1,5 @@
 """
-DDS transports of a run: Fast DDS's default (shared memory + UDP), UDP on loopback, shared memory.
+DDS transports of a run: UDP on loopback (the default), Fast DDS's own, or shared memory only.
 
 Fast DDS sends between processes of one host over shared memory and UDP. With
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` rmw_fastrtps sets the participant's transports
@@ -8,10 +8,17 @@ participant profile can take shared memory away there. A transport other than th
 therefore chosen by a Fast DDS participant profile (``FASTRTPS_DEFAULT_PROFILES_FILE``) with
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``, the profile itself keeping the traffic on the host:
 
-- ``udp``: UDPv4 on the loopback interface only (``interfaceWhiteList`` 127.0.0.1). A node
-  killed with kill -9 leaves no shared-memory port behind, whose abandoned lock makes every
-  peer that sends to it wait 1 s (Fast DDS's lock timeout).
-- ``shm``: shared memory only, discovery included.
+- ``udp`` (the default): UDPv4 on the loopback interface only (``interfaceWhiteList``
+  127.0.0.1). A node that crashes (kill -9) leaves nothing behind, and a node started in its
+  place gets the next sample.
+- ``fastdds``: what rmw_fastrtps chooses, shared memory + UDP under localhost discovery (no
+  profile). Cheaper per message, but Fast DDS 2.14's shared memory does not recover a process
+  that crashed: the new process opens the dead one's port (the same participant number), finds
+  it abandoned and recreates it, while its peers still push into the segment they had mapped.
+  A controller started again after a kill -9 beside a 500 Hz plant got no sample for 0.3-2.8 s
+  at a time, or every sample 450 ms late (the 512 descriptors of the old port's queue), in 4
+  of 10 restarts; on UDP in none. A peer can also block 1 s on a lock the dead process held.
+- ``shm``: shared memory only, discovery included (the same caveat).
 """
 
 import os
@@ -19,7 +26,9 @@ import tempfile
 from pathlib import Path
 
 #: Transport choices of ``amb run --transport`` (and of ``amb bench``'s rows).
-TRANSPORTS = ('default', 'udp', 'shm')
+TRANSPORTS = ('udp', 'fastdds', 'shm')
+#: The transport of ``amb run`` and of every network the tools start.
+DEFAULT_TRANSPORT = 'udp'
 
 PROFILES = {
     'udp': """<transport_descriptor><transport_id>amb_udp</transport_id><type>UDPv4</type>
@@ -86,7 +95,7 @@ def transport_env(name):
     """
     if name not in TRANSPORTS:
         raise ValueError(f'transport {name!r} is not one of {", ".join(TRANSPORTS)}')
-    if name == 'default':
+    if name == 'fastdds':
         return {}
     return {'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile_path(name)),
             'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
