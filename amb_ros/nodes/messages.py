@@ -55,7 +55,7 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 
 
 def input_qos(timing):
-    """QoS of a loop node's inputs in ``timing`` (``lockstep`` or ``realtime``)."""
+    """Return the QoS of a loop node's inputs in ``timing`` (``lockstep`` or ``realtime``)."""
     return REALTIME_INPUT_QOS if timing == 'realtime' else INPUT_QOS
 
 
