@@ -55,7 +55,7 @@ def test_every_ros_package_the_launch_file_imports_is_an_exec_depend():
                 if isinstance(node, ast.ImportFrom) and node.module}
     imported |= {alias.name.split('.')[0] for node in ast.walk(tree)
                  if isinstance(node, ast.Import) for alias in node.names}
-    ros = imported - set(sys.stdlib_module_names)
+    ros = imported - set(sys.stdlib_module_names) - {'amb_ros'}  # the package itself
     assert ros >= {'launch', 'launch_ros', 'ament_index_python'}
     deps = {e.text for e in ET.parse(ROOT / 'package.xml').getroot().findall('exec_depend')}
     assert ros <= deps, ros - deps
