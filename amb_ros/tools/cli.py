@@ -7,10 +7,12 @@ nothing prints a traceback for them.
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
+from .. import __version__
 from ..core.bag.errors import BagError
 from ..core.params import ParameterError
 from .transports import DEFAULT_TRANSPORT, TRANSPORTS
@@ -19,6 +21,17 @@ from .transports import DEFAULT_TRANSPORT, TRANSPORTS
 def _fail(command, message):
     print(f'amb {command}: error: {message}', file=sys.stderr)
     return 2
+
+
+def positive_seconds(text):
+    """Parse a duration [s] that must be a positive finite number (argparse type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a number of seconds, got {text!r}')
+    if not 0.0 < value < float('inf'):
+        raise argparse.ArgumentTypeError(f'must be a positive number of seconds, got {text}')
+    return value
 
 
 SECTIONS = ('messages_per_topic', 'rate_per_topic_hz', 'skipped', 'bag', 'unavailable')
@@ -268,6 +281,7 @@ class _MetricsHelp(argparse.RawTextHelpFormatter):
 def build_parser():
     """Build the argument parser of ``amb``."""
     parser = argparse.ArgumentParser(prog='amb', description='amb_ros tools')
+    parser.add_argument('--version', action='version', version=f'amb (amb_ros) {__version__}')
     sub = parser.add_subparsers(dest='command', required=True)
 
     p = sub.add_parser('scenarios', help='list the scenarios')
@@ -279,7 +293,7 @@ def build_parser():
         p.add_argument('scenario', nargs='?' if name == 'run' else None,
                        default='baloh_beam_product_sine' if name == 'run' else None,
                        help='scenario name (amb scenarios) or YAML file')
-        p.add_argument('--duration', type=float, help='run length [s]')
+        p.add_argument('--duration', type=positive_seconds, help='run length [s]')
         p.add_argument('--bag', help='bag folder to write (default runs/<scenario>_<time>)')
         p.add_argument('--storage', default='mcap', choices=('mcap', 'sqlite3'),
                        help='rosbag2 storage plugin of the bag (default mcap)')
@@ -384,9 +398,15 @@ def main(argv=None):
     """Entry point of ``amb``."""
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # a reader gone shows here, inside the try, not at exit
+        return code
     except (ParameterError, BagError) as err:  # bad input anywhere: one line, no traceback
         return _fail(args.command, err)
+    except BrokenPipeError:  # the reader went away (amb sim --json | head): no traceback
+        # Python's recipe: stdout to devnull, so the flush at exit finds no broken pipe either
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == '__main__':
