@@ -46,3 +46,12 @@ def test_a_reader_that_goes_away_ends_the_command_without_a_traceback():
         os.close(write)
     assert done.returncode == 1
     assert 'Traceback' not in done.stderr and 'BrokenPipeError' not in done.stderr
+
+
+@pytest.mark.parametrize('override, named', [
+    ('plant.initial_position:=[1e-5, 2e-5]', 'initial_position: expected 1 values (one per DOF)'),
+    ('plant.initial_flux:=[0.01]', 'initial_flux: expected 2 values (one per coil)')])
+def test_an_initial_state_of_the_wrong_length_is_refused_by_name(capsys, override, named):
+    assert cli.main(['sim', 'beam_pid', '--no-bag', '--duration', '0.01', '-p', override]) == 2
+    err = capsys.readouterr().err
+    assert named in err and 'Traceback' not in err and len(err.strip().splitlines()) == 1

@@ -372,12 +372,15 @@ class Plant:
         """
         options = options or self.options
         x = self.equilibrium()[0] if options.start_at_equilibrium else np.zeros(self.nx)
-        for k, values, count in ((0, options.initial_position, self.ndof),
-                                 (self.ndof, options.initial_velocity, self.ndof),
-                                 (2 * self.ndof, options.initial_flux, self.ncoil)):
+        for name, k, count in (('initial_position', 0, self.ndof),
+                               ('initial_velocity', self.ndof, self.ndof),
+                               ('initial_flux', 2 * self.ndof, self.ncoil)):
+            values = getattr(options, name)
             if values:
                 if len(values) != count:
-                    raise ValueError(f'expected {count} values, got {len(values)}')
+                    raise ValueError(f'{name}: expected {count} values (one per '
+                                     f'{"coil" if name == "initial_flux" else "DOF"}), got '
+                                     f'{len(values)}')
                 x[k:k + count] = values
         return x
 
