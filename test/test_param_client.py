@@ -74,6 +74,11 @@ def test_get_set_describe_load_and_unknown_names(controller):
     assert (rc, out.strip()) == (1, 'Parameter not set.')
     rc, out, _ = amb_param(env, 'describe', '/controller', 'pid.omega')
     assert rc == 0 and 'Parameter name: pid.omega' in out and 'Type: double' in out
+    rc, out, _ = amb_param(env, 'describe', '/controller', 'pid.omega', 'law')  # as ros2 param
+    assert rc == 0 and [line for line in out.splitlines() if line.startswith('Parameter name')] \
+        == ['Parameter name: pid.omega', 'Parameter name: law']
+    rc, _, err = amb_param(env, 'set', '/controller', 'pid.omega', '1.0', '2.0')
+    assert rc == 2 and 'set takes no further word: 2.0' in err
     params = tmp / 'load.yaml'
     params.write_text('/**/controller:\n  ros__parameters:\n    pid:\n      omega: 140.0\n')
     rc, out, _ = amb_param(env, 'load', '/controller', str(params))

@@ -359,11 +359,12 @@ def build_parser():
 
     p = sub.add_parser('param', help='parameters of a running node (as ros2 param)')
     p.add_argument('verb', choices=('list', 'get', 'set', 'describe', 'dump', 'load'),
-                   help='list names, get/set/describe one, dump all as YAML, load a '
-                        'params file')
+                   help='list names, get/set one, describe one or more, dump all as YAML, '
+                        'load a params file')
     p.add_argument('node', help='node name, e.g. /controller or /rig1/plant')
     p.add_argument('name', nargs='?', help='parameter name (load: the params file)')
-    p.add_argument('value', nargs='?', help='new value (set), in ros2 param set syntax')
+    p.add_argument('value', nargs='*',
+                   help='new value (set), in ros2 param set syntax; describe: more names')
     p.add_argument('--timeout', type=float, default=5.0,
                    help='seconds to wait for the node and each answer')
     p.set_defaults(func=cmd_param)

@@ -224,10 +224,10 @@ def _run(client, args):
             return 1
         print(f'{_FIELDS[value.type][1]} value is: {from_value(value)}')
     elif args.verb == 'describe':
-        for descriptor in client.describe([args.name]):
+        for descriptor in client.describe([args.name, *args.value]):
             print(_describe(descriptor))
     elif args.verb == 'set':
-        (result,) = client.set({args.name: parse_value(args.value)})
+        (result,) = client.set({args.name: parse_value(args.value[0])})
         if not result.successful:
             print(f'Setting parameter failed: {result.reason}')
             return 1
@@ -252,9 +252,14 @@ def main(args):
     needs = {'get': ('name',), 'describe': ('name',), 'set': ('name', 'value'),
              'load': ('name',)}.get(args.verb, ())
     missing = [n if n != 'name' or args.verb != 'load' else 'file' for n in needs
-               if getattr(args, n) is None]
+               if getattr(args, n) in (None, [])]
     if missing:
         print(f'amb param: error: {args.verb} needs {" and ".join(missing)}', file=sys.stderr)
+        return 2
+    extra = {'set': args.value[1:], 'describe': []}.get(args.verb, args.value)
+    if extra:  # describe takes several names, set one value, the others no more words
+        print(f'amb param: error: {args.verb} takes no further word: {" ".join(extra)}',
+              file=sys.stderr)
         return 2
     try:
         client = ParamClient(args.node, args.timeout)
