@@ -5,9 +5,9 @@ The transport floor of the node network: its five processes, topics and QoS, no 
 DDS and two cores allow. Plant, estimator, controller, disturbance and recorder exchange every
 message the network exchanges per sample, each topic with the same readers (the edges of the
 loop), the same sizes (ready CDR of the beam's codecs), QoS (``LOOP_QOS`` writers,
-``INPUT_QOS`` loop readers, a recorder on ``LOOP_QOS`` writing every message into an mcap bag),
-executor and scheduler. Nothing is computed, checked or joined beyond waiting for the stamps the
-network waits for:
+``input_qos`` loop readers: reliable in lockstep, best effort in realtime; a recorder on
+``LOOP_QOS`` writing every message into an mcap bag), executor and scheduler. Nothing is
+computed, checked or joined beyond waiting for the stamps the network waits for:
 
 - plant: publishes ``sensors``, ``/clock`` (lockstep), ``truth/rotor`` and ``truth/coils`` of
   sample k; reads ``voltage``, ``flux`` (lockstep), ``disturbance`` and ``sensor_injection``;
@@ -23,7 +23,10 @@ network waits for:
 ``python -m amb_ros.tools.transport_floor lockstep|realtime [--rate HZ] [--samples N]
 [--compose] [--priority P]`` prints one JSON line: ``rate`` [samples/s of wall time],
 ``stale`` (realtime), ``cpu_us`` per sample and process, ``recorded`` (distinct samples in the
-bag per topic: a sample the plant resent counts once).
+bag per topic: a sample the plant resent counts once). As the network's plant starts once its
+recorder has matched every writer and ends once the recorder has every sample, the floor's
+plant starts once the recorder has matched every other writer, and in lockstep the recorder
+is stopped once it holds every sample (30 s at most).
 """
 
 import argparse
@@ -118,9 +121,9 @@ class Roles:
 
     def subscribe(self, node, topic, callback, qos=None):
         from ..core.wire import stamp_of
-        from ..nodes.messages import INPUT_QOS
+        from ..nodes.messages import input_qos
         node.create_subscription(self.types(topic), topic, lambda b: callback(stamp_of(b)),
-                                 qos or INPUT_QOS, raw=True)
+                                 qos or input_qos(self.timing), raw=True)
 
     def estimator(self):
         T, n = self.T, self.node('flux_estimator')
@@ -169,16 +172,48 @@ class Roles:
 
     def recorder(self, bag):
         from ..core.bag.writer import open_writer, typestore
+        from ..core.wire import stamp_of
         from ..nodes.messages import LOOP_QOS
         writer, store = open_writer(bag), typestore()
         n = self.node('recorder')
+        self.stamps = {topic: set() for topic in self.msg}  # distinct samples, as run() counts
+        self.readers = {}
+
+        def record(data, topic, connection):
+            writer.write(connection, time.time_ns(), data)
+            self.stamps[topic].add(stamp_of(data))
         for topic in self.msg:
             ty = self.types(topic)
             name = f'{ty.__module__.split(".")[0]}/msg/{ty.__name__}'
             conn = writer.add_connection(self.T.bag_topic(topic), name, typestore=store)
-            n.create_subscription(ty, topic, lambda b, c=conn: writer.write(c, time.time_ns(), b),
-                                  LOOP_QOS, raw=True)
+            self.readers[topic] = n.create_subscription(
+                ty, topic, lambda b, t=topic, c=conn: record(b, t, c), LOOP_QOS, raw=True)
         self.close.append(writer.close)
+
+    def recorder_says(self):
+        """
+        Return the check that prints, for ``run()``, ``matched`` and then ``complete``.
+
+        ``matched`` once a writer of every topic but the plant's has matched it (the plant is
+        started after that, as the network's plant starts only once its recorder has matched
+        every writer); ``complete`` once it holds every sample of every topic (lockstep). A
+        recorder that matched a writer after the loop had ended recorded nothing of it.
+        """
+        T = self.T
+        said = set()
+        plant_topics = {T.SENSORS, T.TRUTH_ROTOR, T.TRUTH_COILS, '/clock'}
+
+        def tell():
+            if 'matched' not in said and all(
+                    reader.get_publisher_count() > 0 for topic, reader in self.readers.items()
+                    if topic not in plant_topics):
+                said.add('matched')
+                print('matched', flush=True)
+            if ('complete' not in said and self.timing == 'lockstep'
+                    and all(len(s) >= self.samples for s in self.stamps.values())):
+                said.add('complete')
+                print('complete', flush=True)
+        return tell
 
     def plant(self):
         """Run the plant's loop; return its wall rate and stale fraction."""
@@ -267,11 +302,24 @@ def role_main(args):
         return 0
     signal.signal(signal.SIGINT, lambda *_: setattr(roles, 'done', True))
     signal.signal(signal.SIGTERM, lambda *_: setattr(roles, 'done', True))
+    tell = roles.recorder_says() if args.role == 'recorder' else (lambda: None)
     while not roles.done:
         roles.executor.spin_once(timeout_sec=0.05)
+        tell()
     for close in roles.close:
         close()
     return 0
+
+
+def said_next(said, word, timeout):
+    """Wait up to ``timeout`` [s] for the recorder process to print ``word``; say if it did."""
+    deadline = time.monotonic() + timeout
+    try:
+        while said.get(timeout=max(deadline - time.monotonic(), 0.01)) != word:
+            pass
+    except queue.Empty:
+        return False
+    return True
 
 
 def run(timing, rate=10000.0, samples=3000, compose=False, priority=0, domain=None,
@@ -293,9 +341,16 @@ def run(timing, rate=10000.0, samples=3000, compose=False, priority=0, domain=No
             '--samples', str(samples), '--priority', str(priority), '--bag', str(tmp / 'bag')]
     peers = [r for r in ROLES if r != 'plant' and not (compose and r in COMPOSED)]
     peers += ['composed'] if compose else []
-    procs = {r: subprocess.Popen(base + ['--role', r], env=env) for r in peers}
+    procs = {r: subprocess.Popen(base + ['--role', r], env=env,
+                                 stdout=subprocess.PIPE if r == 'recorder' else None, text=True)
+             for r in peers}
+    said = queue.Queue()
+    threading.Thread(target=lambda: [said.put(x.strip()) for x in procs['recorder'].stdout],
+                     daemon=True).start()
     plant = None
     try:
+        if not said_next(said, 'matched', 60.0):  # every writer but the plant's
+            raise RuntimeError('the floor\'s recorder matched not every writer within 60 s')
         plant = subprocess.Popen(base + ['--role', 'plant'], env=env, stdout=subprocess.PIPE,
                                  text=True)
         lines = queue.Queue()
@@ -306,6 +361,8 @@ def run(timing, rate=10000.0, samples=3000, compose=False, priority=0, domain=No
         result = json.loads(lines.get(timeout=max(deadline - time.monotonic(), 1.0)))
         cpu1 = {r: cpu_s(p.pid) for r, p in procs.items()}
         plant.wait(30)
+        if timing == 'lockstep':  # the recorder may be behind the loop: let it have the tail
+            said_next(said, 'complete', 30.0)  # else the counts say what it lacks
     except queue.Empty:
         raise RuntimeError('the floor\'s loop stalled') from None
     finally:
