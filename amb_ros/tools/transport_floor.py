@@ -209,8 +209,10 @@ class Roles:
                     if topic not in plant_topics):
                 said.add('matched')
                 print('matched', flush=True)
-            if ('complete' not in said and self.timing == 'lockstep'
-                    and all(len(s) >= self.samples for s in self.stamps.values())):
+            if ('complete' in said or self.timing != 'lockstep'
+                    or len(self.stamps[T.SENSORS]) < self.samples):  # one look per message
+                return
+            if all(len(s) >= self.samples for s in self.stamps.values()):
                 said.add('complete')
                 print('complete', flush=True)
         return tell
