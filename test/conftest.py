@@ -7,6 +7,7 @@ or as a child), ``amb run`` or a Dask cluster fails and says to mark it, so that
 """
 
 import functools
+import multiprocessing.process
 import subprocess
 
 import pytest
@@ -47,8 +48,8 @@ def run_scenario():
 NODE_PROGRAMS = ('plant', 'flux_estimator', 'controller', 'disturbance', 'recorder', 'player',
                  'container', 'colcon', 'dask', 'dask-scheduler', 'dask-worker')
 NODE_MODULES = ('amb_ros.nodes.', 'amb_ros.tools.echo_chain', 'amb_ros.tools.transport_floor')
-#: ``amb`` subcommands that start ROS nodes.
-NETWORK_COMMANDS = ('run', 'param', 'bench')
+#: ``amb`` subcommands that start ROS nodes (or a Dask cluster: ``sweep``).
+NETWORK_COMMANDS = ('run', 'param', 'bench', 'sweep')
 
 
 def _starts_nodes(argv):
@@ -86,5 +87,10 @@ def network_guard(request, monkeypatch):
         raise AssertionError(f'{request.node.nodeid} joins a ROS graph (rclpy.init): mark it '
                              '@pytest.mark.network')
 
+    def refuse_process(self):
+        raise AssertionError(f'{request.node.nodeid} starts a process (multiprocessing, e.g. '
+                             'a Dask LocalCluster): mark it @pytest.mark.network')
+
     monkeypatch.setattr(subprocess, 'Popen', GuardedPopen)
     monkeypatch.setattr(rclpy, 'init', refuse)
+    monkeypatch.setattr(multiprocessing.process.BaseProcess, 'start', refuse_process)

@@ -64,7 +64,9 @@ def test_every_ros_package_the_launch_file_imports_is_an_exec_depend():
 #: rosdep key of every third-party module the package imports (ROS packages: their own name)
 ROSDEP = {'numpy': 'python3-numpy', 'numba': 'python3-numba', 'scipy': 'python3-scipy',
           'yaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib',
-          'rosbags': 'python3-rosbags-pip', 'ruamel': 'python3-ruamel.yaml'}
+          'rosbags': 'python3-rosbags-pip', 'ruamel': 'python3-ruamel.yaml',
+          'dask': 'python3-dask', 'distributed': 'python3-distributed',
+          'pyarrow': 'python3-pyarrow-pip'}
 
 
 def test_every_module_the_package_imports_at_runtime_is_an_exec_depend():

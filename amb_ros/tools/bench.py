@@ -20,7 +20,8 @@ the floor's),
 the backup stops), ``soak`` (the network in realtime for 10 minutes, 1 with ``--quick``,
 ``AMB_SOAK_MINUTES`` to choose: the resident memory slope of every node, from
 ``/proc/PID/status``), ``worst`` (the plant step under the worst finite input against the
-normal step, ``bench_worst``).
+normal step, ``bench_worst``), ``sweep`` (``amb sweep`` on one and two Dask workers against
+the same points in one plain loop, ``bench_sweep``).
 """
 
 import contextlib
@@ -586,4 +587,7 @@ def main(args):
     if 'worst' in sections:
         from .bench_worst import bench_worst
         bench_worst(20 if args.quick else 200)
+    if 'sweep' in sections:
+        from .bench_sweep import bench_sweep
+        bench_sweep(args.quick)
     return 0

@@ -1,5 +1,5 @@
 """
-The ``amb`` command: sim, run, analyze, param, scenarios, bench.
+The ``amb`` command: sim, run, analyze, param, scenarios, bench, sensitivity, sweep.
 
 Errors in the user's input (a scenario, a bag, a parameter) print one line and exit with 2;
 nothing prints a traceback for them.
@@ -37,7 +37,8 @@ def positive_seconds(text):
 SECTIONS = ('messages_per_topic', 'rate_per_topic_hz', 'skipped', 'bag', 'unavailable')
 
 
-def _flatten(metrics):
+def flatten(metrics):
+    """One level of ``analyze``'s metrics: ``rms_error.y``; the per-topic sections left out."""
     flat = {}
     for key, value in metrics.items():
         if key in SECTIONS:
@@ -65,7 +66,7 @@ def print_table(results, out=sys.stdout, names=None):
     A metric that could not be computed shows ``n/a``; the reasons follow the table, one line
     per bag and metric.
     """
-    flats = [_flatten(r) for r in results]
+    flats = [flatten(r) for r in results]
     keys = []
     for flat in flats:
         keys.extend(k for k in flat if k not in keys)
@@ -118,6 +119,21 @@ def _default_bag(name):
     return Path('runs') / f'{name}_{time.strftime("%Y%m%d-%H%M%S")}'
 
 
+def sim_metadata(scenario, overrides, events=()):
+    """Custom data of an ``amb sim`` run: supply limit, rig, ``-p`` overrides, ``--at`` events."""
+    return {'v_max': scenario.plant_options().v_max, 'rig': scenario.rig('plant'),
+            'overrides': list(overrides), 'events': [[float(t), a] for t, a in events]}
+
+
+def run_metrics(run, metadata):
+    """Metrics of a run in process (``amb sim --no-bag``): ``analyze`` with its custom data."""
+    from ..core.metrics import analyze
+    run.custom.update(metadata)
+    metrics = analyze(run)
+    metrics['bag'] = None
+    return metrics
+
+
 def cmd_sim(args):
     from ..core.scenario import Scenario
     from ..core.simulation import simulate
@@ -133,14 +149,9 @@ def cmd_sim(args):
     simulated = len(run['stamp_ns']) / run.rate_hz
     print(f'simulated {simulated:.3g} s of {scenario.name} in {elapsed:.3g} s '
           f'(real-time factor {simulated / elapsed:.3g})', file=sys.stderr)
-    options = scenario.plant_options()
-    metadata = {'v_max': options.v_max, 'rig': scenario.rig('plant'),
-                'overrides': list(args.param), 'events': [[float(t), a] for t, a in args.at]}
+    metadata = sim_metadata(scenario, args.param, args.at)
     if args.no_bag:  # the metrics of the recording itself
-        from ..core.metrics import analyze
-        run.custom.update(metadata)
-        metrics = analyze(run)
-        metrics['bag'] = None
+        metrics = run_metrics(run, metadata)
         if args.json:
             print(json.dumps(metrics))
         else:
@@ -388,10 +399,12 @@ def build_parser():
     p.add_argument('--quick', action='store_true', help='shorter runs')
     p.add_argument('--only', action='append', default=[],
                    help='sections: sim, laws, bag, analyze, network (default: these); '
-                        'levitate, soak, worst')
+                        'levitate, soak, worst, sweep')
     p.set_defaults(func=cmd_bench)
     from .sensitivity import add_parser as add_sensitivity
     add_sensitivity(sub)
+    from .sweep.command import add_parser as add_sweep
+    add_sweep(sub)
     return parser
 
 
