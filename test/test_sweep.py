@@ -31,6 +31,15 @@ def test_a_range_has_n_values_from_lo_to_hi_and_a_grid_keeps_the_types_of_p():
     assert ax.parse_grid('/**.rig.mass=1.5').name == '/**.rig.mass'
 
 
+def test_a_range_over_an_integer_parameter_gives_integers():
+    scenario = Scenario.load('beam_pid')
+    seeds = ax.integral(ax.parse_range('plant.seed=0:4:5'), scenario)
+    assert seeds.values == (0, 1, 2, 3, 4) and all(type(v) is int for v in seeds.values)
+    omega = ax.parse_range('controller.pid.omega=100:200:3')
+    assert ax.integral(omega, scenario) == omega  # a float parameter keeps its floats
+    ax.check(scenario.name, scenario.data, ax.Plan([seeds]), 0.1)
+
+
 def test_the_grid_is_the_full_product_with_the_last_axis_fastest():
     plan = ax.Plan([ax.parse_grid('controller.pid.omega=1.0,2.0,3.0'),
                     ax.parse_grid('controller.pid.zeta=0.5,0.7')])

@@ -167,6 +167,22 @@ def parse_range(text):
     return Axis(name, 'range', tuple(float(v) for v in np.linspace(lo, hi, count)), text)
 
 
+def integral(axis, scenario):
+    """
+    Return a range axis over an integer parameter with integer values (``plant.seed=0:9:10``).
+
+    Any other axis is returned as it is; so is one whose values are not all whole numbers
+    (``-p`` then refuses them by name).
+    """
+    node, *names = axis.name.split('.')
+    view, name = _typed_view(scenario, 'plant' if node == ALL_NODES else node, names)
+    current = getattr(view, name, None) if view is not None else None
+    if (isinstance(current, int) and not isinstance(current, bool)
+            and all(float(v).is_integer() for v in axis.values)):
+        return Axis(axis.name, axis.kind, tuple(int(v) for v in axis.values), axis.text)
+    return axis
+
+
 def parse_vary(text, scenario):
     """``NODE.PARAM=+-P%`` (uniform around the nominal) or ``NODE.PARAM=LO:HI`` into an Axis."""
     name, spec = _split('--vary', text)

@@ -47,7 +47,8 @@ def new_spec(args):
     else:
         if args.vary or args.normal:
             raise ParameterError('--vary and --normal belong to --monte-carlo N')
-        axes = [ax.parse_grid(t) for t in args.grid] + [ax.parse_range(t) for t in args.range]
+        axes = ([ax.parse_grid(t) for t in args.grid]
+                + [ax.integral(ax.parse_range(t), scenario) for t in args.range])
         if not axes:
             raise ParameterError('give at least one --grid or --range (or --monte-carlo N)')
         plan = ax.Plan(axes, list(args.param))
@@ -124,6 +125,10 @@ def run(spec, folder, args, quiet=False):
             runner.run_points(client, workers, job, todo, finished)
     except OSError as err:  # no scheduler at that address
         return _fail(f'Dask: {err}')
+    except KeyboardInterrupt:
+        print(f'\namb sweep: interrupted with {len(rows)} of {len(points)} points done; '
+              f'finish with amb sweep --resume {folder}', file=sys.stderr)
+        return 130
     finally:
         log.close()
         progress.finish()
