@@ -344,8 +344,8 @@ def test_csv_headers_carry_units(tmp_path):
         header = path.read_text().splitlines()[0].split(',')
         assert all(h.endswith(']') and ' [' in h for h in header), path.name
     rotor = files['truth__rotor.csv'].read_text().splitlines()[0].split(',')
-    assert 'theta.position [rad]' in rotor and 'y0.position [m]' in rotor
-    assert 'psi.effort [N m]' in rotor and 'z0.effort [N]' in rotor
+    assert 'truth/rotor/theta.position [rad]' in rotor and 'truth/rotor/y0.position [m]' in rotor
+    assert 'truth/rotor/psi.torque [N m]' in rotor and 'truth/rotor/z0.force [N]' in rotor
 
 
 def test_every_subcommand_and_option_has_a_help_line_and_analyze_lists_the_metrics():

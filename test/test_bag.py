@@ -167,11 +167,28 @@ def test_csv_has_one_column_per_named_channel(run_scenario, tmp_path):
     bag = write_recording(run_scenario('baloh_beam_product_sine', 0.01), tmp_path / 'bag')
     files = {p.name: p for p in export_csv(read_bag(bag), tmp_path / 'csv')}
     header = files['sensors.csv'].read_text().splitlines()[0].split(',')
-    assert header == ['stamp [s]', 'bag_time [s]', 'A1.position [m]', 'A2.position [m]',
-                      'A1.velocity [m/s]', 'A2.velocity [m/s]', 'A1.effort [A]',
-                      'A2.effort [A]']
+    assert header == ['stamp [s]', 'bag_time [s]', 'sensors/A1.gap [m]', 'sensors/A2.gap [m]',
+                      'sensors/A1.gap_rate [m/s]', 'sensors/A2.gap_rate [m/s]',
+                      'sensors/A1.current [A]', 'sensors/A2.current [A]']
+    flux = files['flux.csv'].read_text().splitlines()[0].split(',')
+    assert 'flux/A1.flux [Wb]' in flux and 'flux/A2.force [N]' in flux
+    coils = files['truth__coils.csv'].read_text().splitlines()[0].split(',')
+    assert 'truth/coils/A1.flux [Wb]' in coils
     rows = np.loadtxt(files['sensors.csv'], delimiter=',', skiprows=1)
     assert rows.shape == (100, 8)
+
+
+def test_csv_column_names_say_what_each_holds():
+    from amb_ros.tools.export import column
+    assert column('/voltage', 'effort', 'A1') == 'voltage/A1.voltage [V]'
+    assert column('/voltage', 'effort', 'A1', force_law=True) == 'voltage/A1.force [N]'
+    assert (column('/controller/shadow/pid', 'effort', 'A1')
+            == 'controller/shadow/pid/A1.voltage [V]')
+    assert (column('/controller/state', 'position', 'pid.i_ref_max')
+            == 'controller/state/pid.i_ref_max.value [1]')
+    assert (column('/reference', 'velocity', 'theta')
+            == 'reference/theta.reference_velocity [rad/s]')
+    assert column('/other/joints', 'velocity', 'j1') == 'other/joints/j1.velocity [1]'
 
 
 def test_undecodable_type_is_skipped_and_named(tmp_path):

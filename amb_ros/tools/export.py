@@ -47,13 +47,46 @@ def unit(topic, field, name, force_law=False):
     return table.get(relative, {}).get(field, '1')
 
 
+def quantity(topic, field, name, force_law=False):
+    """
+    Return what one column of a loop topic holds (``gap``, ``current``, ``flux``, ...).
+
+    Parameters are those of ``unit``. A law state entry holds its ``value``; a topic of
+    another tool keeps the JointState field's name.
+    """
+    angle = name in ANGLES
+    table = {
+        T.SENSORS: ('gap', 'gap_rate', 'current'),
+        T.FLUX: ('flux', None, 'force'),
+        T.VOLTAGE: (None, None, 'force' if force_law else 'voltage'),
+        T.TRUTH_ROTOR: ('position', 'velocity', 'torque' if angle else 'force'),
+        T.TRUTH_COILS: ('flux', None, 'force'),
+        T.SENSOR_INJECTION: ('injection', None, None),
+        T.REFERENCE: ('reference', 'reference_velocity', 'reference_acceleration'),
+        T.CONTROLLER_STATE: ('value', None, None),
+    }
+    relative = topic.lstrip('/')
+    if relative.startswith(T.SHADOW_PREFIX):
+        relative = T.VOLTAGE
+    names = table.get(relative)
+    held = names[('position', 'velocity', 'effort').index(field)] if names else None
+    return held or field
+
+
+def column(topic, field, name, force_law=False):
+    """Header of one column: ``sensors/A1.gap [m]``, ``truth/rotor/theta.torque [N m]``."""
+    return (f'{topic.strip("/")}/{name}.{quantity(topic, field, name, force_law)} '
+            f'[{unit(topic, field, name, force_law)}]')
+
+
 def export_csv(data, folder):
     """
     Write ``<folder>/<topic>.csv`` for every JointState and wrench topic of a bag.
 
-    Columns: ``stamp [s]``, ``bag_time [s]``, then ``<name>.position [unit]``,
-    ``<name>.velocity [unit]``, ``<name>.effort [unit]`` for each joint and field present
-    (``unit``: ``1`` for a law state entry or a topic of another tool).
+    Columns: ``stamp [s]``, ``bag_time [s]``, then one per joint and field present, named
+    by topic, joint and what it holds, with its unit (``column``): ``sensors/A1.gap [m]``,
+    ``sensors/A1.current [A]``, ``flux/A1.flux [Wb]``, ``truth/coils/A1.flux [Wb]``; a topic
+    of another tool keeps the field's name (``other/j1.position [1]``).
 
     Returns
     -------
@@ -72,8 +105,7 @@ def export_csv(data, folder):
             values = getattr(series, field)
             if values.size:
                 columns.extend(values.T)
-                header.extend(f'{n}.{field} [{unit(topic, field, n, force)}]'
-                              for n in series.names)
+                header.extend(column(topic, field, n, force) for n in series.names)
         path = folder / (topic.strip('/').replace('/', '__') + '.csv')
         np.savetxt(path, np.column_stack(columns), delimiter=',', header=','.join(header),
                    comments='', fmt='%.12g')

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 from ...core.params import ParameterError
+from ..cli import positive_seconds
 from . import axes as ax
 from .point import Job, STATUSES
 from .store import read_rows, read_spec, RowLog, SWEEP_FILE, write_spec, write_tables
@@ -28,8 +29,6 @@ def _fail(message):
 def new_spec(args):
     """Build and check the sweep that the options describe (a ParameterError if invalid)."""
     from ...core.scenario import Scenario
-    if args.resume_dir:
-        raise ParameterError('--resume DIR takes no scenario: the sweep is in DIR/sweep.yaml')
     if not args.scenario:
         raise ParameterError('give a SCENARIO, or --resume DIR')
     scenario = Scenario.load(args.scenario)
@@ -163,8 +162,8 @@ def add_parser(sub):
     p = sub.add_parser('sweep', help='grid or Monte Carlo of in-process runs on Dask, into '
                        'one table (parquet and CSV)', description=__doc__.strip())
     p.add_argument('scenario', nargs='?', help='scenario name (amb scenarios) or YAML file')
-    p.add_argument('--duration', type=float, help='run length of every point [s] (default '
-                   'the scenario\'s)')
+    p.add_argument('--duration', type=positive_seconds,
+                   help='run length of every point [s] (default the scenario\'s)')
     p.add_argument('--grid', action='append', default=[], metavar='NODE.PARAM=V1,V2,...',
                    help='axis of listed values (repeatable; the sweep is the full product)')
     p.add_argument('--range', action='append', default=[], metavar='NODE.PARAM=LO:HI:N',
