@@ -255,6 +255,29 @@ def test_report_pages_open_as_images_of_the_page_size_without_warnings(model, tm
         _check_png(page, PAGE_PIXELS)
 
 
+def test_a_one_dof_rig_gets_no_empty_orbit_page_and_its_own_units(run_scenario, tmp_path):
+    from amb_ros.tools.report import position_unit, report_pages
+    data = read_bag(write_recording(run_scenario('beam_pid', 0.05), tmp_path / 'beam'))
+    names = sorted(p.name for p in report_pages(data, tmp_path / 'beam_report'))
+    assert names == ['effort.png', 'overview.png', 'psd.png']
+    assert position_unit(['theta']) == 'mrad'
+    assert position_unit(['x', 'y']) == 'mm'
+    assert position_unit(['y0', 'z0', 'theta', 'psi']) == 'mm, mrad'
+    assert position_unit(['y0', 'theta'], '', '^2/Hz') == 'm^2/Hz, rad^2/Hz'
+
+
+def test_the_spectrum_starts_after_the_settling():
+    from amb_ros.tools.report import settled_index
+    t = np.arange(4000) / 1000.0
+    error = np.column_stack([np.exp(-t / 0.1), 0.5 * np.exp(-t / 0.3)])
+    k = settled_index(t, error)
+    # the slower DOF is within 2 % of its start after 0.3 ln 50 = 1.17 s
+    assert abs(t[k] - 0.3 * np.log(50.0)) < 2e-3
+    assert settled_index(t[:200], error[:200]) == 0  # too short to cut
+    still = np.column_stack([np.sin(2 * np.pi * 5 * t)])  # never settles: the second half
+    assert settled_index(t, still) == 2000
+
+
 def test_true_and_estimated_flux_of_a_coil_share_a_colour(tmp_path):
     import matplotlib.pyplot as plt
     from amb_ros.tools.report import _flux_panel

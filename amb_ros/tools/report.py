@@ -4,9 +4,12 @@ Plot reports of recorded runs (PNG, Agg): four pages per bag and a comparison pa
 - ``overview.png``: positions per DOF with their reference, coil currents, flux density per
   coil (true solid, estimated dashed, one colour per coil), voltages with the supply limit,
   the flux plane of the first coil pair (Baloh et al. Fig. 4) and the loop-latency histogram.
-- ``orbit.png``: the rotor orbit, x-y for the disk, y-z at each bearing plane for the shaft.
+- ``orbit.png``: the rotor orbit, x-y for the disk, y-z at each bearing plane for the shaft
+  (no page for a one-DOF rig).
 - ``psd.png``: power spectral density of the position error per DOF and of the coil currents
-  (Welch, Hann window, 50 % overlap).
+  after the settling (Welch, Hann window, 50 % overlap, log-log axes).
+
+Position axes carry the units of the rig's DOFs (mm, mrad, or both for the shaft).
 
 A time series is drawn as the page's pixels show it: per pixel column its first, smallest,
 largest and last sample (``decimate``), so a 60 s run plots about as fast as a 1 s one, with
@@ -33,7 +36,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..core.bag import topics as T  # noqa: E402
-from ..core.metrics import answers, coil_groups, find_rig  # noqa: E402
+from ..core.metrics import (answers, coil_groups, find_rig, reference_jump_index,  # noqa: E402
+                            settling_time)
 from .decimate import columns, pixels  # noqa: E402
 from .psd import welch  # noqa: E402
 
@@ -209,6 +213,17 @@ def _mark(ax, marks):
         seen.add(kind)
 
 
+def position_unit(names, scale='m', power=''):
+    """
+    Return the unit of a panel of DOF positions, by the DOFs at hand (``theta``, ``psi``: rad).
+
+    ``scale``: ``m`` for millimetres and milliradians, ``''`` for SI; ``power``: ``'^2/Hz'``
+    for a PSD. A rig with both kinds names both (``mm, mrad``).
+    """
+    kinds = sorted({UNITS.get(n, 'm') for n in names}, key=('m', 'rad').index)
+    return ', '.join(f'{scale}{k}{power}' for k in kinds) or f'{scale}m{power}'
+
+
 def _positions(data, plant):
     """
     DOF positions of a run: the true ones, else from the gaps through the rig.
@@ -280,7 +295,7 @@ def overview(data, out_path, title=None, plant=None):
             line, = _line(ax, t, q[:, j] * 1e3, label=f'{name} [m{unit}]')
             if ref is not None:
                 _line(ax, t, ref[:, j] * 1e3, '--', color=line.get_color(), lw=0.8)
-        ax.set(ylabel='position [mm or mrad]')
+        ax.set(ylabel=f'position [{position_unit(names)}]')
     elif sensors.position.size:
         for c, name in enumerate(sensors.names):
             _line(ax, _time(sensors, t0), sensors.position[:, c] * 1e3, lw=0.8, label=name)
@@ -441,12 +456,31 @@ def _psd(x, rate):
     return welch(x, rate, min(len(x), 4096))
 
 
+def settled_index(t, error, reference=None, least=256):
+    """
+    Return the first sample after every DOF's error has settled (``metrics.settling_time``).
+
+    0 for a short run; a DOF that never settles leaves the second half of the run; the
+    spectrum keeps at least ``least`` samples.
+    """
+    if t is None or len(t) <= least:
+        return 0
+    latest = 0.0
+    for j in range(error.shape[1]):
+        start = reference_jump_index(reference[:, j], t) if reference is not None else 0
+        settled = settling_time(t, error[:, j], start)
+        latest = max(latest, t[start] + settled if settled is not None else t[len(t) // 2])
+    return int(min(np.searchsorted(t, latest), len(t) - least))
+
+
 def psd_page(data, out_path, title=None, plant=None):
     """
     Write the spectrum page: PSD of the position error per DOF and of the coil currents.
 
     The error is reference minus position (the gaps' deviation from their mean without a
-    rig); one-sided Welch estimate, Hann window of up to 4096 samples, 50 % overlap.
+    rig), after the settling (``settled_index``: the lift-off transient is not the loop's
+    spectrum); one-sided Welch estimate, Hann window of up to 4096 samples, 50 % overlap, on
+    log-log axes.
 
     Parameters
     ----------
@@ -471,39 +505,43 @@ def psd_page(data, out_path, title=None, plant=None):
     rate = 1e9 / float(np.median(np.diff(sensors.stamp_ns))) if n > 1 else 0.0
     t, q, names, ref = _positions(data, plant)
     ax = axes[0, 0]
+    start = 0
     if q is not None:
         error = (ref if ref is not None else np.zeros_like(q)) - q
-        unit = 'm^2/Hz or rad^2/Hz'
+        start = settled_index(t, error, ref)
+        error = error[start:]
+        unit = position_unit(names, '', '^2/Hz')
         label = 'Position error (reference - position)'
     elif sensors.position.size:
         error, names = sensors.position - sensors.position.mean(axis=0), list(sensors.names)
         unit, label = 'm^2/Hz', 'Gap deviation from its mean (no rig: no DOFs)'
     else:
         error = None
+    since = f', from {t[start]:.3g} s (settled)' if start else ''
     drawn = False
     if error is not None and len(error) > 8 and rate > 0:
         f, p = _psd(error, rate)
         for j, name in enumerate(names):
             keep = (f > 0) & (p[:, j] > 0)
             if np.any(keep):
-                ax.semilogy(f[keep], p[keep, j], lw=0.8, label=name)
+                ax.loglog(f[keep], p[keep, j], lw=0.8, label=name)
                 drawn = True
-        ax.set(title=f'PSD: {label}', xlabel='frequency [Hz]', ylabel=f'PSD [{unit}]')
+        ax.set(title=f'PSD: {label}{since}', xlabel='frequency [Hz]', ylabel=f'PSD [{unit}]')
     if not drawn:
         _note(ax, 'no position error to analyze (too short or identically zero)')
     _legend(ax, fontsize=8)
     ax = axes[1, 0]
     drawn = False
-    if sensors.effort.size and n > 8 and rate > 0:
-        f, p = _psd(sensors.effort, rate)
+    if sensors.effort.size and n - start > 8 and rate > 0:
+        f, p = _psd(sensors.effort[start:], rate)
         for c, name in enumerate(sensors.names):
             keep = (f > 0) & (p[:, c] > 0)
             if np.any(keep):
-                ax.semilogy(f[keep], p[keep, c], lw=0.8, label=name)
+                ax.loglog(f[keep], p[keep, c], lw=0.8, label=name)
                 drawn = True
     if not drawn:
         _note(ax, 'no currents to analyze')
-    ax.set(title='PSD: coil currents (control effort)', xlabel='frequency [Hz]',
+    ax.set(title=f'PSD: coil currents (control effort){since}', xlabel='frequency [Hz]',
            ylabel='PSD [A^2/Hz]')
     _legend(ax, fontsize=7, ncol=2)
     return _save(fig, out_path)
@@ -598,14 +636,17 @@ def report_pages(data, folder, title=None, model=None, rig=None):
     Returns
     -------
     list of Path
-        ``overview.png``, ``orbit.png``, ``psd.png``, ``effort.png``.
+        ``overview.png``, ``orbit.png`` (a rig with an orbit plane only), ``psd.png``,
+        ``effort.png``.
 
     """
     plant = _rig(data, model, rig)
     folder = Path(folder)
-    return [page(data, folder / name, title, plant) for name, page in (
-        ('overview.png', overview), ('orbit.png', orbit_page), ('psd.png', psd_page),
-        ('effort.png', effort_page))]
+    pages = [('overview.png', overview), ('orbit.png', orbit_page), ('psd.png', psd_page),
+             ('effort.png', effort_page)]
+    if not orbit_planes(plant):  # a one-DOF rig, or no rig: no orbit to draw
+        pages.pop(1)
+    return [page(data, folder / name, title, plant) for name, page in pages]
 
 
 def comparison(datasets, out_path):
@@ -658,8 +699,12 @@ def comparison_pages(datasets, folder, name='comparison.png'):
             for c, coil in enumerate(voltage.names):
                 _line(axes[1, 1], _time(voltage, t0), voltage.effort[:, c], style, lw=0.8,
                       label=f'{label}: {coil}')
+    dofs = set()
+    for data in datasets:
+        rotor = data.joint(T.TRUTH_ROTOR)
+        dofs |= set(rotor.names if rotor is not None else ())
     for ax, (heading, unit) in zip(axes.flat, (
-            ('position per DOF', 'position [mm or mrad]'),
+            ('position per DOF', f'position [{position_unit(dofs)}]'),
             ('flux per coil (true, else estimated)', 'B [T] (Wb without a rig)'),
             ('coil currents', 'current [A]'), ('coil commands', 'voltage [V] (force [N])'))):
         ax.set(title=f'Comparison: {heading}', xlabel='time [s]', ylabel=unit)
