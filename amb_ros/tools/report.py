@@ -3,7 +3,8 @@ Plot reports of recorded runs (PNG, Agg): four pages per bag and a comparison pa
 
 - ``overview.png``: positions per DOF with their reference, coil currents, flux density per
   coil (true solid, estimated dashed, one colour per coil), voltages with the supply limit,
-  the flux plane of the first coil pair (Baloh et al. Fig. 4) and the loop-latency histogram.
+  the flux plane of the first coil pair (Baloh et al. Fig. 4) and the loop-latency histogram
+  (for a run in process, which has no latency, the phase portrait).
 - ``orbit.png``: the rotor orbit, x-y for the disk, y-z at each bearing plane for the shaft
   (no page for a one-DOF rig).
 - ``psd.png``: power spectral density of the position error per DOF and of the coil currents
@@ -337,7 +338,7 @@ def overview(data, out_path, title=None, plant=None):
     else:
         _note(ax, 'needs the rig (coil pairs, pole areas) and a flux topic')
     ax.set_title('Flux plane of the first coil pair (Baloh et al. Fig. 4)')
-    _latency_panel(axes[2, 1], data, sensors, voltage)
+    _latency_panel(axes[2, 1], data, sensors, voltage, plant)
     span = _time(sensors, t0)
     for ax in axes[:2].flat:
         ax.set_xlim(span[0], max(span[-1], span[0] + 1e-9))
@@ -367,17 +368,36 @@ def _flux_panel(ax, data, plant, t0, marks):
     _legend(ax, fontsize=7, ncol=4 if len(colours) > 4 else 2)
 
 
-def _latency_panel(ax, data, sensors, voltage):
+def _latency_panel(ax, data, sensors, voltage, plant):
+    """
+    Draw the loop latency in bag time, or for a run with none (in process) the phase portrait.
+
+    The recorder's receive times give a latency for every network run, lockstep included;
+    ``amb sim`` stamps its bag with the samples' own times, so it shows each DOF's position
+    against its velocity instead, as shares of the DOF's clearance.
+    """
+    lat = np.zeros(0)
     if voltage is not None and len(voltage):
         found, got = answers(sensors.stamp_ns, voltage.stamp_ns, voltage.bag_ns)
         lat = (got[found] - np.asarray(sensors.bag_ns, np.int64)[found]) * 1e-3
-        if len(lat) and np.ptp(lat) > 0:
-            ax.hist(lat, bins=60)
-        else:
-            _note(ax, 'lockstep / in-process run:\nno latency in bag time')
-    else:
-        _note(ax, 'no voltage topic')
-    ax.set(title='Loop latency sensors -> voltage', xlabel='latency [us]', ylabel='samples')
+    if len(lat) and np.ptp(lat) > 0:
+        ax.hist(lat, bins=60)
+        ax.set(title='Loop latency sensors -> voltage (bag time)', xlabel='latency [us]',
+               ylabel='samples')
+        return
+    rotor = data.joint(T.TRUTH_ROTOR)
+    if plant is None or rotor is None or not len(rotor) or not rotor.velocity.size:
+        _note(ax, 'no latency in bag time (an in-process run) and no truth/rotor:\n'
+                  'nothing to draw')
+        ax.set_title('Loop latency / phase portrait')
+        return
+    clearance = np.atleast_1d(plant.clearance_box())
+    for j, name in enumerate(rotor.names):
+        ax.plot(*pixels(rotor.position[:, j] / clearance[j], rotor.velocity[:, j]
+                        / clearance[j]), lw=0.7, label=name)
+    ax.set(title='Phase portrait (an in-process run has no loop latency)',
+           xlabel='position / clearance', ylabel='velocity / clearance [1/s]')
+    _legend(ax, fontsize=7)
 
 
 def orbit_planes(plant):
