@@ -55,3 +55,18 @@ def test_an_initial_state_of_the_wrong_length_is_refused_by_name(capsys, overrid
     assert cli.main(['sim', 'beam_pid', '--no-bag', '--duration', '0.01', '-p', override]) == 2
     err = capsys.readouterr().err
     assert named in err and 'Traceback' not in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_first_run_says_the_kernels_compile_and_a_warm_one_not(tmp_path, monkeypatch):
+    import io
+    from amb_ros.core import jit
+    out = io.StringIO()
+    monkeypatch.setattr(jit, '_dir', str(tmp_path))  # an empty cache: a first run
+    assert jit.cache_is_cold() and cli.announce_compile('sim', out)
+    assert 'compiling the kernels, once' in out.getvalue()
+    assert not cli.announce_compile('analyze', io.StringIO())  # runs no kernel
+    (tmp_path / 'sub').mkdir()
+    (tmp_path / 'sub' / 'loop.run_stretch-41.py311.nbi').write_bytes(b'')
+    assert not jit.cache_is_cold() and not cli.announce_compile('sim', io.StringIO())
+    monkeypatch.setattr(jit, '_dir', None)  # no usable cache: every run compiles
+    assert jit.cache_is_cold()

@@ -202,6 +202,21 @@ if _dir is not None:
 
 njit = numba.njit(cache=_dir is not None, error_model='numpy', nogil=True)
 
+
+def cache_is_cold(folder=None):
+    """
+    Tell whether the kernels will compile rather than load (no cached kernel in the folder).
+
+    Parameters
+    ----------
+    folder : str, optional
+        Cache folder (default: this process's, None when the kernels run uncached).
+
+    """
+    folder = _dir if folder is None else folder
+    return folder is None or next(Path(folder).rglob('*.nbi'), None) is None
+
+
 # The kernels on the per-sample path (the stages of the compiled loop, the stepper, the
 # right-hand side, the controller slots, small array helpers) are inlined where they are
 # called: numba counts references on every array passed to a call, an atomic operation each.

@@ -120,7 +120,7 @@ def _default_bag(name):
 
 
 def sim_metadata(scenario, overrides, events=()):
-    """Custom data of an ``amb sim`` run: supply limit, rig, ``-p`` overrides, ``--at`` events."""
+    """Return the custom data of an ``amb sim`` run: supply limit, rig, overrides, events."""
     return {'v_max': scenario.plant_options().v_max, 'rig': scenario.rig('plant'),
             'overrides': list(overrides), 'events': [[float(t), a] for t, a in events]}
 
@@ -408,9 +408,26 @@ def build_parser():
     return parser
 
 
+#: Commands that run the compiled kernels (the first run compiles them, about a minute).
+COMPILING = ('sim', 'run', 'sweep', 'sensitivity', 'replay')
+
+
+def announce_compile(command, out=sys.stderr):
+    """Say so before a command whose kernels compile on this first run (nothing is cached)."""
+    if command not in COMPILING:
+        return False
+    from ..core import jit
+    if not jit.cache_is_cold():
+        return False
+    print('amb: compiling the kernels, once (about a minute on two cores); later runs load '
+          'them from the cache', file=out, flush=True)
+    return True
+
+
 def main(argv=None):
     """Entry point of ``amb``."""
     args = build_parser().parse_args(argv)
+    announce_compile(args.command)
     try:
         code = args.func(args)
         sys.stdout.flush()  # a reader gone shows here, inside the try, not at exit
