@@ -128,6 +128,11 @@ def detect_plan(e, rate_hz, resolution):
     return Plan('chirp', rate_hz, n, start=start, nperseg=nperseg, periodic=False)
 
 
+def progress(text):
+    """Print one progress line on stderr (a measurement takes seconds to minutes per DOF)."""
+    print(f'amb sensitivity: measuring {text}', file=sys.stderr, flush=True)
+
+
 def _loop_model(scenario):
     """Return the stable linearized loop (PID or static law), or None and the reason."""
     from ..core.sensitivity.linearized import loop_model
@@ -213,6 +218,9 @@ def measure_scenario(args, scenario, out):
         bag = out / name
         if bag.exists():
             raise ValueError(f'bag {bag} already exists')
+        progress(f'{name} ({dofs.index(name) + 1} of {len(dofs)}): {signal}, '
+                 f'{plan.duration:.3g} s of rig time' + (' through the network'
+                                                         if args.network else ''))
         meta = {PLAN_KEY: _plan_dict(plan, j, amplitude, band)}
         if args.network:
             overrides = (list(args.param) + list(BASE_OVERRIDES) + list(plan.overrides)
@@ -261,6 +269,7 @@ def measure_whirl_of(args, scenario, out):
             bag = out / f'{plane}_{whirl}'
             if bag.exists():
                 raise ValueError(f'bag {bag} already exists')
+            progress(f'the {whirl} whirl in the {plane} plane')
             result, rec, plan, sense = W.measure_whirl(
                 scenario, plane, whirl, band, amplitude, args.resolution, tuple(args.zones),
                 args.min_coherence, recording=True, settle=settle)
@@ -442,6 +451,7 @@ def measure_compliance_of(args, scenario):
         omega = 2.0 * np.pi * band[1] / 10.0
         amplitude = (args.amplitude if args.amplitude is not None else AMPLITUDE * float(
             np.atleast_1d(plant.clearance_box())[j]) * plant.M[j, j] * omega ** 2)
+        progress(f'the compliance of {name} ({dofs.index(name) + 1} of {len(dofs)})')
         result = measure_compliance(scenario, j, args.signal or 'stepped_sine', band,
                                     amplitude, args.resolution, args.min_coherence)
         result['source'] = 'amb sim'
