@@ -99,7 +99,11 @@ def test_every_node_exits_within_a_second_on_sigint_and_sigterm(tmp_path, run_sc
                 except subprocess.TimeoutExpired:
                     pass
                 took[name] = time.monotonic() - start
-            assert all(t < 1.0 for t in took.values()), took
+            slow = {n: t for n, t in took.items() if t >= 1.0}
+            logs = {n: (tmp_path / f'{n}_{int(sig)}.log').read_text()[-600:] for n in slow}
+            times = ', '.join(f'{n} {t:.3f} s' for n, t in took.items())
+            tails = ''.join(f'\n--- {n} log tail:\n{text}' for n, text in logs.items())
+            assert not slow, f'{sig.name}: {times}{tails}'
         finally:
             for proc in procs.values():
                 if proc.poll() is None:

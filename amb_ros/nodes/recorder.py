@@ -78,7 +78,7 @@ STAMP_TRUST_NS = 86_400 * 10**9
 RESTART_NS = 10**8
 _STAMP = {0: struct.Struct('>iI'), 1: struct.Struct('<iI')}  # by the CDR endianness byte
 #: Wall time between two flushes of the mcap file [s]: what a kill -9 can lose at most.
-FLUSH_S = 0.5
+FLUSH_S = 0.25
 #: Longest drain of the queued messages once stopped [s] (``drain``; a node exits within 1 s).
 DRAIN_S = 0.3
 #: Lockstep: a run that is over, with no new sample for this long, is recorded as it is [s].
