@@ -6,8 +6,8 @@ The workers are a ``LocalCluster``'s processes, or those of a running scheduler
 
 The points go out in batches (``batch_size``), so that the scheduler's cost per task
 (about a millisecond) stays small against the runs of a batch; each finished row is written
-to ``points.jsonl`` at once, so a killed sweep keeps it. The kernels are compiled (or loaded
-from the disk cache) once in this process before a local cluster starts, so its workers load
+to ``points.jsonl`` at once, so a killed sweep keeps it. When the kernel cache is empty, the
+kernels are compiled once in this process before a local cluster starts, so its workers load
 the cache instead of compiling side by side.
 """
 
@@ -19,8 +19,22 @@ import time
 from .point import run_batch, STATUSES
 
 #: Batches per worker a sweep is cut into (more: finer progress and resume, more overhead).
-BATCHES_PER_WORKER = 8
+BATCHES_PER_WORKER = 16
 MAX_BATCH = 32
+#: Worker settings of a local cluster. A worker samples its task thread's stack every 10 ms
+#: for its dashboard profile, which took the GIL from the runs: a point cost 1.44x what it
+#: costs in a plain loop, 1.07x without (``amb bench --only sweep``). The event loop's health
+#: check every 20 ms is slowed to 0.5 s for the same reason.
+WORKER_CONFIG = {'distributed.worker.profile.enabled': False,
+                 'distributed.admin.tick.interval': '500ms'}
+
+
+def quiet_worker(dask_worker):
+    """Stop a running worker's stack sampling (a cluster started elsewhere; ``client.run``)."""
+    for name in ('profile', 'profile-cycle'):
+        callback = dask_worker.periodic_callbacks.pop(name, None)
+        if callback is not None:
+            callback.stop()
 
 
 def batch_size(points, workers):
@@ -89,16 +103,21 @@ def connect(workers=None, scheduler=None):
 
     """
     import os
+    import dask
     from dask.distributed import Client, LocalCluster
     if scheduler:
         client = Client(scheduler, timeout='10s')
         client.wait_for_workers(1, timeout=30)
+        client.run(quiet_worker)
         return client, len(client.scheduler_info()['workers'])
-    from ...core.warmup import compile_kernels
-    compile_kernels()  # once here: the workers load the disk cache
+    from ...core.jit import cache_is_cold
+    if cache_is_cold():  # compile once here, so the workers load the cache, not all compile
+        from ...core.warmup import compile_kernels
+        compile_kernels()
     count = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+    with dask.config.set(WORKER_CONFIG):  # the nannies hand it to their workers
+        cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
     return Client(cluster), count
 
 
