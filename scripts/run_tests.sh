@@ -9,4 +9,4 @@ cd "$root"
 # the kernels compiled (or loaded) once, before two workers share the cache
 "$venv/bin/python" -c 'from amb_ros.core.warmup import compile_kernels; compile_kernels()'
 # two workers: the network tests in order on one (their own group), the rest spread over both
-exec "$venv/bin/python" -m pytest -q -n 2 --dist loadgroup "$@"
+exec "$venv/bin/python" -m pytest -q -n 2 --dist loadgroup --durations=25 "$@"

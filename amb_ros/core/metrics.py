@@ -1,5 +1,5 @@
 """
-Run metrics from recorded topics (definitions in the README, section "Metrics").
+Run metrics from recorded topics (definitions in docs/metrics.md).
 
 Each metric is a small function over arrays so it can be checked on synthetic signals with a
 known answer; ``analyze`` assembles them for one bag.

@@ -2,7 +2,7 @@
 Validated parameter sets: frozen dataclasses whose fields carry unit, range and description.
 
 One definition serves the in-process simulator, the ROS parameter descriptors of the nodes and
-the README table, so a range is written once.
+the parameter tables of docs/parameters.md, so a range is written once.
 """
 
 import dataclasses
@@ -32,7 +32,7 @@ def param(default, unit='', low=None, high=None, description='', read_only=False
     low, high : float, optional
         Inclusive range of the value (or of each element).
     description : str
-        One line for the README and the ROS parameter descriptor.
+        One line for docs/parameters.md and the ROS parameter descriptor.
     read_only : bool
         Structural parameter that cannot change while a node runs.
     choices : sequence of str, optional

@@ -382,7 +382,7 @@ def build_parser():
 
     p = sub.add_parser('replay', help='run a bag\'s measurements through another law')
     p.add_argument('bag', help='bag folder with sensors and voltage')
-    p.add_argument('--law', required=True, help='law to replay (see amb scenarios / README)')
+    p.add_argument('--law', required=True, help='law to replay (docs/rigs_and_laws.md lists them)')
     p.add_argument('--out', help='new bag folder (default <bag>_replay_<law>)')
     p.add_argument('-p', dest='param', action='append', default=[],
                    metavar='NODE.PARAM:=VALUE',
