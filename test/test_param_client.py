@@ -77,6 +77,7 @@ def test_get_set_describe_load_and_unknown_names(controller):
     rc, out, _ = amb_param(env, 'describe', '/controller', 'pid.omega', 'law')  # as ros2 param
     assert rc == 0 and [line for line in out.splitlines() if line.startswith('Parameter name')] \
         == ['Parameter name: pid.omega', 'Parameter name: law']
+    assert '    one of: ' in out and 'Min value: ' in out  # law's choices, pid.omega's range
     rc, _, err = amb_param(env, 'set', '/controller', 'pid.omega', '1.0', '2.0')
     assert rc == 2 and 'set takes no further word: 2.0' in err
     params = tmp / 'load.yaml'

@@ -120,3 +120,24 @@ def test_overrides_keep_their_meaning_under_the_wildcard_sections():
     assert scenario.controller_params()[1]['pid']['voltage_limit'] == 50.0  # the file's, kept
     with pytest.raises(ParameterError, match='unknown node'):
         scenario.override(['/rig1/plant.v_max:=1.0'])
+
+
+def test_a_descriptor_carries_the_choices_item_ranges_and_safety_rule_as_constraints():
+    from amb_ros.core.controller_core import ControllerParams
+    from amb_ros.core.plants import PlantParams
+    from amb_ros.nodes.parameters import descriptor
+    specs = {name: (default, meta) for name, default, meta in ControllerParams.specs()}
+    law = descriptor('law', *specs['law'])
+    assert law.additional_constraints.startswith('one of: ')
+    assert 'pid' in law.additional_constraints
+    assert 'one of' not in law.description  # the choices are constraints, not description
+    plant = {name: (default, meta) for name, default, meta in PlantParams.specs()}
+    arrays = [n for n, (d, m) in plant.items()
+              if isinstance(d, tuple) and m.get('low') is not None]
+    assert arrays, 'a float array with an item range'
+    items = descriptor(arrays[0], *plant[arrays[0]])
+    assert 'each item in [' in items.additional_constraints and not items.floating_point_range
+    limits = [n for n, (d, m) in plant.items() if m.get('safety')]
+    assert limits, 'a safety limit'
+    rule = descriptor(limits[0], *plant[limits[0]])
+    assert 'safety limit' in rule.additional_constraints and rule.floating_point_range

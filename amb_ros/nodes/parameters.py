@@ -37,9 +37,39 @@ _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEG
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
 
 
+#: The runtime rule of a safety limit, as ``additional_constraints`` says it.
+SAFETY_RULES = {'upper': 'a safety limit: only lowered while the node runs (raising it needs '
+                         'a restart)',
+                'upper0': 'a safety limit, 0 = unlimited: only lowered while the node runs '
+                          '(raising it or setting 0 needs a restart)'}
+
+
+def constraints(default, meta):
+    """
+    Return what the range fields of a descriptor cannot say, as ``additional_constraints``.
+
+    The choices of a string (``one of: pid, fl_flux_sum``), the range of each item of an array
+    (a descriptor's ranges apply to scalars only), the item count, and a safety limit's rule.
+    """
+    out = []
+    if meta.get('choices'):
+        out.append(f'one of: {", ".join(meta["choices"])}')
+    low, high = meta.get('low'), meta.get('high')
+    if isinstance(default, tuple):
+        if low is not None and high is not None:
+            out.append(f'each item in [{low:g}, {high:g}]')
+        out.append(f'at most {meta.get("max_items")} items')
+    if meta.get('safety') in SAFETY_RULES:
+        out.append(SAFETY_RULES[meta['safety']])
+    return '; '.join(out)
+
+
 def descriptor(name, default, meta):
     """
-    ROS parameter descriptor of one dataclass field (unit in the description, range, type).
+    ROS parameter descriptor of one dataclass field.
+
+    The unit goes into the description, a scalar's range into the range field, the rest into
+    ``additional_constraints`` (``constraints``).
 
     Parameters
     ----------
@@ -54,10 +84,9 @@ def descriptor(name, default, meta):
     text = meta.get('description', '')
     if meta.get('unit'):
         text += f' [{meta["unit"]}]'
-    if meta.get('choices'):
-        text += f' (one of: {", ".join(meta["choices"])})'
     desc = ParameterDescriptor(name=name, description=text,
-                               read_only=bool(meta.get('read_only')))
+                               read_only=bool(meta.get('read_only')),
+                               additional_constraints=constraints(default, meta))
     if isinstance(default, tuple):
         desc.type = (ParameterType.PARAMETER_STRING_ARRAY if meta.get('items') is str
                      else ParameterType.PARAMETER_DOUBLE_ARRAY)
