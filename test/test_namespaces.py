@@ -137,18 +137,18 @@ def test_params_file_names_the_rigs_nodes(tmp_path):
     assert plant['wait_for_flux'] is True
 
 
-def test_a_given_domain_is_refused_only_for_nodes_of_the_same_namespace():
-    graph = {'/rig1': ['plant', 'controller'], '/': ['squatter']}
+def test_a_given_domain_is_refused_only_for_nodes_of_the_rigs_own_names():
+    graph = ['/rig1/controller', '/rig1/plant', '/squatter']
 
-    def probe(domain, namespace=None):
-        if namespace is None:
-            return sorted(n for names in graph.values() for n in names)
-        return graph.get(namespace, [])
+    def probe(domain):
+        return graph
 
     assert free_domain(50, probe, namespace='rig2') == 50
-    with pytest.raises(ParameterError, match='already has nodes in /rig1'):
+    with pytest.raises(ParameterError, match='50 already runs /rig1/controller, /rig1/plant'):
         free_domain(50, probe, namespace='/rig1')
-    with pytest.raises(ParameterError, match='50 is in use'):
+    assert free_domain(50, probe) == 50  # /squatter is an observer, not a rig of our names
+    graph.append('/recorder')
+    with pytest.raises(ParameterError, match='already runs /recorder'):
         free_domain(50, probe)
 
 
@@ -215,11 +215,10 @@ def test_two_rigs_side_by_side_each_with_its_scenario_clock_and_bag(tmp_path):
             rigs[rig] = start_network(scenario, 'lockstep', 0.0, tmp_path / rig / 'bag',
                                       'mcap', domain, tmp_path / rig)[0]
             if rig == 'rig1':  # rig2 then joins a domain that already holds rig1's nodes
-                assert domain_nodes(domain, START, namespace='/rig1'), node_logs(tmp_path, rig)
-        with pytest.raises(ParameterError, match='already has nodes in /rig1'):
+                assert domain_nodes(domain, START), node_logs(tmp_path, rig)
+        with pytest.raises(ParameterError, match='already runs /rig1/'):
             # a probe as long as a loaded machine needs to discover nodes it knows are there
-            free_domain(domain, lambda d, namespace=None: domain_nodes(d, START, namespace),
-                        namespace='rig1')
+            free_domain(domain, lambda d: domain_nodes(d, START, settle=5.0), namespace='rig1')
         for rig in rigs:
             rc, out, err = amb_param(env, 'get', f'/{rig}/plant', 'v_max', timeout=START)
             why = (rig, err, node_logs(tmp_path, rig))

@@ -103,10 +103,12 @@ def test_free_domain_refuses_a_used_domain_and_retries_random_ones(tmp_path):
     from amb_ros.core.params import ParameterError
     from amb_ros.tools.domains import Reservation
     from amb_ros.tools.launcher import DOMAINS, free_domain
-    busy = {50: ['plant'], 51: ['recorder']}
-    with pytest.raises(ParameterError, match='50 is in use.*plant'):
+    busy = {50: ['/plant', '/monitor'], 51: ['/recorder'], 53: ['/monitor', '/rig1/plant']}
+    with pytest.raises(ParameterError, match='50 already runs /plant \\(another rig'):
         free_domain(50, lambda d: busy.get(d, []))
     assert free_domain(52, lambda d: busy.get(d, [])) == 52
+    # an observer, or another namespace's rig, does not hold an explicit domain up
+    assert free_domain(53, lambda d: busy.get(d, [])) == 53
     seen = []
 
     def probe(domain):  # the first two random picks are taken
@@ -169,7 +171,7 @@ def test_a_domain_with_a_node_on_it_is_seen_as_used():
     rclpy.init(context=context, domain_id=domain)
     try:
         squatter = rclpy.create_node('squatter', context=context)
-        assert 'squatter' in domain_nodes(domain, 5.0)
+        assert '/squatter' in domain_nodes(domain, 5.0)
         squatter.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)

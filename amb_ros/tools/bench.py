@@ -540,7 +540,8 @@ def bench_soak(quick):
         try:
             deadline, seen = time.monotonic() + 300.0, set()
             while not set(procs) <= seen and time.monotonic() < deadline:  # kernels loaded
-                seen.update(domain_nodes(int(env['ROS_DOMAIN_ID']), 2.0))
+                names = domain_nodes(int(env['ROS_DOMAIN_ID']), 2.0, settle=1.0)
+                seen.update(n.rsplit('/', 1)[-1] for n in names)
             start = time.monotonic()
             while time.monotonic() - start < minutes * 60.0:
                 now = time.monotonic() - start

@@ -325,9 +325,9 @@ def build_parser():
                            help='plant paced by the wall clock, or waiting for every '
                                 'voltage (default: the scenario\'s)')
             p.add_argument('--domain', type=int,
-                           help='ROS_DOMAIN_ID (default: a free one); with --namespace it may '
-                                'hold other rigs, and is refused only when nodes of the same '
-                                'namespace are on it')
+                           help='ROS_DOMAIN_ID (default: a free one); refused only when a '
+                                'node with one of the rig\'s own full names runs there '
+                                '(another rig); observers and other namespaces are welcome')
             p.add_argument('--compose', action='store_true',
                            help='run the estimator, controller and disturbance in one process '
                                 '(container, one executor: faster, less isolated)')

@@ -3,13 +3,14 @@
 
 Each process is exactly the executable ``ros2 run amb_ros <name>`` starts, with the scenario
 as its params file, on an isolated ROS domain (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``)
-that is checked to be unused first (no node discovered on it within ``DOMAIN_PROBE_S``) and
-whose DDS ports cannot collide with the kernel's ephemeral ports (``domains``); a random domain
-is also reserved for the run, so two runs or test sessions on one machine never share it.
+whose DDS ports cannot collide with the kernel's ephemeral ports (``domains``). A domain the
+run picks itself is checked to be unused first (no node discovered on it within
+``DOMAIN_PROBE_S``) and reserved for the run, so two runs or test sessions on one machine never
+share it. A domain given with ``--domain`` is refused only when a node with one of the rig's own
+full names runs there (another rig); an observer started first is welcome.
 With a namespace (``amb run --namespace rig1``) every node runs as ``/rig1/<name>``
 (``-r __ns:=/rig1``) on its own ``/rig1/clock`` (``-r /clock:=/rig1/clock``), so rigs side by
-side on one domain neither share topics nor follow each other's lockstep clock; a domain given
-with ``--domain`` is then refused only when it holds nodes of the same namespace.
+side on one domain neither share topics nor follow each other's lockstep clock.
 Stop order: plant, disturbance, controller, flux estimator, recorder (the recorder last, so it
 keeps every message), each with SIGINT and a bounded wait. Every node runs in its own process
 group, so the terminal's Ctrl-C reaches ``amb run`` alone, which then stops them in that order
@@ -84,23 +85,24 @@ def isolated_env(domain=None, transport=DEFAULT_TRANSPORT):
     return env
 
 
-def domain_nodes(domain, wait=DOMAIN_PROBE_S, namespace=None):
+def domain_nodes(domain, wait=DOMAIN_PROBE_S, settle=0.0):
     """
-    Names of the nodes discovered on a ROS domain (localhost discovery) within ``wait``.
+    Full names of the nodes discovered on a ROS domain (localhost discovery) within ``wait``.
 
     Parameters
     ----------
     domain : int
         ROS_DOMAIN_ID to watch.
     wait : float
-        Longest watch [s]; it returns as soon as a node is seen.
-    namespace : str, optional
-        Count only the nodes of this namespace (``/rig1``; not those below it).
+        Longest watch for a first node [s].
+    settle : float
+        Once a node is seen, how much longer to watch for more [s] (each node is a participant
+        of its own, discovered apart; 0: return at the first).
 
     Returns
     -------
     list of str
-        Empty when the domain (or the namespace on it) is unused.
+        ``/plant``, ``/rig1/controller``, ...; empty when the domain is unused.
 
     """
     import rclpy
@@ -115,14 +117,18 @@ def domain_nodes(domain, wait=DOMAIN_PROBE_S, namespace=None):
         probe = rclpy.create_node('amb_run_domain_probe', context=context,
                                   start_parameter_services=False, enable_rosout=False)
         deadline = time.monotonic() + wait
-        names = []
-        wanted = None if namespace is None else normalize_namespace(namespace)
-        while not names and time.monotonic() < deadline:
+        names = set()
+        while time.monotonic() < deadline:
             time.sleep(0.05)
-            names = sorted(n for n, ns in probe.get_node_names_and_namespaces()
-                           if n != 'amb_run_domain_probe' and wanted in (None, ns))
+            seen = {node_fqn(n, ns) for n, ns in probe.get_node_names_and_namespaces()
+                    if n != 'amb_run_domain_probe'}
+            if seen and not names:
+                deadline = min(deadline, time.monotonic() + settle)
+            names |= seen
+            if names and not settle:
+                break
         probe.destroy_node()
-        return names
+        return sorted(names)
     finally:
         rclpy.try_shutdown(context=context)
         if saved is None:
@@ -135,31 +141,33 @@ def domain_nodes(domain, wait=DOMAIN_PROBE_S, namespace=None):
 RUN_DOMAIN = Reservation()
 
 
-def free_domain(domain=None, probe=domain_nodes, rng=random, namespace=None,
-                reservation=RUN_DOMAIN):
+def free_domain(domain=None, probe=None, rng=random, namespace=None, reservation=RUN_DOMAIN):
     """
-    Return a ROS domain with no node on it: ``domain`` if given, else a random one.
+    Return the ROS domain of a run: ``domain`` if given and free for the rig, else an empty one.
 
     Parameters
     ----------
     domain : int, optional
-        The requested domain (refused when in use).
-    probe : callable
-        ``probe(domain) -> list of node names`` (``domain_nodes``); with a namespace it is
-        called as ``probe(domain, namespace=namespace)``.
+        The requested domain. It is refused only when a node with one of the rig's own full
+        names runs there (another rig: ``/plant``, or ``/NS/plant`` with a namespace); an
+        observer started first (a ``ros2 topic echo``, a Foxglove bridge, a user's monitor)
+        is welcome.
+    probe : callable, optional
+        ``probe(domain) -> list of full node names``; default ``domain_nodes``, which for a
+        requested domain watches ``DOMAIN_PROBE_S`` longer once it sees a node, to see them
+        all.
     rng : random.Random
         Source of the random domains.
     namespace : str, optional
-        The run's namespace: a requested domain is then refused only when nodes of this
-        namespace are on it (another rig's nodes may share the domain). A random domain is
-        always a free one.
+        The run's namespace (``/`` by default).
     reservation : Reservation
         Where a random domain is reserved (skipped when another run or test session holds it).
+        A random domain is always one with no node on it.
 
     Raises
     ------
     ParameterError
-        The requested domain is in use (by the namespace) or its ports reach the ephemeral
+        The requested domain runs nodes of the rig's names or its ports reach the ephemeral
         range, or every random one tried was taken.
 
     """
@@ -167,18 +175,14 @@ def free_domain(domain=None, probe=domain_nodes, rng=random, namespace=None,
         reason = unsafe_reason(domain)
         if reason:
             raise ParameterError(reason)
-        if namespace is None or normalize_namespace(namespace) == '/':
-            names = probe(int(domain))
-            if names:
-                raise ParameterError(f'ROS_DOMAIN_ID {domain} is in use (nodes: '
-                                     f'{", ".join(names[:5])}); choose another --domain')
-        else:
-            namespace = normalize_namespace(namespace)
-            names = probe(int(domain), namespace=namespace)
-            if names:
-                raise ParameterError(f'ROS_DOMAIN_ID {domain} already has nodes in '
-                                     f'{namespace} ({", ".join(names[:5])}); choose another '
-                                     '--namespace or --domain')
+        ns = normalize_namespace(namespace or '/')
+        ours = {node_fqn(name, ns) for name in STOP_ORDER}
+        watch = probe or (lambda d: domain_nodes(d, settle=DOMAIN_PROBE_S))
+        clash = sorted(set(watch(int(domain))) & ours)
+        if clash:
+            raise ParameterError(f'ROS_DOMAIN_ID {domain} already runs {", ".join(clash)} '
+                                 '(another rig of these names); choose another --domain or '
+                                 '--namespace')
         return int(domain)
     tried = []
     for _ in range(DOMAIN_TRIES):
@@ -188,7 +192,7 @@ def free_domain(domain=None, probe=domain_nodes, rng=random, namespace=None,
         tried.append(candidate)
         if not reservation.take([candidate]):
             continue
-        if not probe(candidate):
+        if not (probe or domain_nodes)(candidate):
             return candidate
         reservation.release([candidate])
     raise ParameterError(f'no free ROS domain found (tried {", ".join(map(str, tried))})')
