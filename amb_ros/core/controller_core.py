@@ -265,20 +265,6 @@ class ControllerCore(Staged):
             self.slots[2:] = change.shadows
         self._pack()
 
-    def request_switch(self, name, gains=None):
-        """
-        Prepare and commit a switch to law ``name`` (or new gains of it) for the next tick.
-
-        Raises
-        ------
-        LawError
-            The law does not support the rig or its design fails; nothing changes.
-
-        """
-        changes = {'law': name}
-        changes.update({f'{name}.{k}': v for k, v in (gains or {}).items()})
-        self.commit(self.prepare(changes))
-
     # -- one sample ------------------------------------------------------------------------
     def compute(self, meas, flux):
         """

@@ -144,7 +144,3 @@ class FluxEstimator(Staged):
                  np.asarray(v_applied, dtype=float) if has_v else np.zeros(nc), has_v, flux,
                  force)
         return FluxEstimate(meas.stamp_ns, flux, force)
-
-
-ESTIMATORS = {'algebraic': 'Baloh et al. eq. (24): flux from current and gap',
-              'blended': 'complementary filter of Faraday integration and eq. (24)'}

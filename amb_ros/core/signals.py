@@ -84,8 +84,3 @@ class Reference:
         position = np.asarray(position, dtype=float)
         zero = np.zeros_like(position)
         return cls(position, zero, zero.copy(), zero.copy())
-
-
-def stamp_to_sec_nsec(stamp_ns):
-    """Split a stamp [ns] into ``(sec, nanosec)`` as builtin_interfaces/Time wants."""
-    return int(stamp_ns // 1_000_000_000), int(stamp_ns % 1_000_000_000)

@@ -40,9 +40,6 @@ REALTIME_SLACK_NS = 100_000_000
 #: Samples kept per stamp in a store.
 STORE_SIZE = 16
 
-#: Largest amplifier voltage the plant parameters admit (the range of ``v_max``) [V]; a linear
-#: amplifier with ``v_max`` 0 ("unlimited") is still bounded by it.
-VOLTAGE_MAX = 1e5
 #: Largest command any controller can send (the range of ``output_limit``) [V or N].
 COMMAND_MAX = 1e7
 

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from .base import Law, LawError, pack, reference_array
+from .base import Law, LawError, pack
 from ..jit import inline, njit
 from ..params import Params, param
 from ..plants.kernels import coil_inductance
@@ -341,17 +341,6 @@ class DigitalInversion(Law):
                                   np.array([[0.0], [1.0]]), self.dt)
         return (np.linalg.eigvals(f_t - g_t @ self.k_translation[None, :]),
                 np.linalg.eigvals(self.f_rot - self.g_rot @ self.k_rotation))
-
-    def coil_forces(self, q, qd, ref):
-        """Return the mean force required of every coil [N], shape (8,), and the pair forces U."""
-        forces = np.empty(8)
-        pair_force = np.array(_pair_forces(self.params, _f64(q), _f64(qd),
-                                           reference_array(ref), forces))
-        return forces, pair_force
-
-
-def _f64(a):
-    return np.ascontiguousarray(a, dtype=float)
 
 
 @inline

@@ -227,16 +227,6 @@ def gap(pa, c, q):
     return g
 
 
-@njit
-def gap_rate(pa, c, qd):
-    """Rate of the air gap of coil ``c`` [m/s], ``J qdot``."""
-    J = pa.J
-    r = 0.0
-    for j in range(J.shape[1]):
-        r += J[c, j] * qd[j]
-    return r
-
-
 @inline
 def dofs_from_gaps(pa, gaps, out):
     """Least-squares DOF positions from gaps, ``J^+ (g - g0)``, into ``out`` (nd,)."""
