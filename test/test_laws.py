@@ -217,3 +217,10 @@ def test_blended_estimator_rejects_sensor_noise_and_tracks_the_flux(run_scenario
             errs.append(est_k.flux - run['flux'][k])
         results[method] = np.sqrt(np.mean(np.square(errs)))
     assert results['blended'] < 0.5 * results['algebraic']
+
+
+def test_every_law_has_its_own_kernel_number_from_the_one_registry():
+    from amb_ros.core.laws import kinds
+    numbers = {name: value for name, value in vars(kinds).items() if name.isupper()}
+    used = [law.KIND for law in LAWS.values()]
+    assert sorted(used) == sorted(numbers.values())  # each number once, none left over

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kinds
 from .base import Law, pack
 from ..jit import njit
 from ..params import Params, param
@@ -51,7 +52,7 @@ class Backstepping(Law):
     """de Queiroz & Dawson integrator backstepping on both axes of the disk."""
 
     NAME = 'backstepping'
-    KIND = 2
+    KIND = kinds.BACKSTEPPING
     STATE = ('V',)
     PLANTS = ('disk',)
     Gains = BacksteppingGains

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
+from . import kinds
 from .base import Law, LawError, pack
 from ..jit import njit
 from ..params import Params, param
@@ -250,7 +251,7 @@ class ClfPraly(_ZeroBiasClf):
     """Tsiotras et al. Proposition 1, eqs. (19)-(21)."""
 
     NAME = 'clf_praly'
-    KIND = 4
+    KIND = kinds.CLF_PRALY
     DESCRIPTION = 'Tsiotras et al. Praly-type clf control law, Proposition 1 (19)-(21)'
 
     def control(self, x1, x2, x3):
@@ -262,7 +263,7 @@ class ClfSontag(_ZeroBiasClf):
     """Sontag's universal formula (5) with the clf (18)."""
 
     NAME = 'clf_sontag'
-    KIND = 5
+    KIND = kinds.CLF_SONTAG
     DESCRIPTION = "Tsiotras et al. Sontag's formula (5) with the clf (18)"
 
     def control(self, x1, x2, x3):

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
+from . import kinds
 from .base import Law, LawError, pack
 from ..jit import inline, njit
 from ..params import Params, param
@@ -273,7 +274,7 @@ class DigitalInversion(Law):
     """Mouille & Lottin decoupled digital state feedback with chopper inversion."""
 
     NAME = 'digital_inversion'
-    KIND = 3
+    KIND = kinds.DIGITAL_INVERSION
     STATE = ('U1', 'duty_max')
     PLANTS = ('shaft',)
     Gains = DigitalInversionGains

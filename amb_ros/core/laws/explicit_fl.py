@@ -19,6 +19,7 @@ with ``L(x1) = L`` this is exactly the paper's (11) solved for u. The current is
 
 from dataclasses import dataclass
 
+from . import kinds
 from .base import Law, LawError, chain_coefficients, pack
 from ..jit import njit
 from ..params import Params, param
@@ -38,7 +39,7 @@ class ExplicitFl(Law):
     """Tandon et al. (10)-(11) on the full ball model."""
 
     NAME = 'explicit_fl'
-    KIND = 6
+    KIND = kinds.EXPLICIT_FL
     PLANTS = ('ball',)
     STATE = ('w3',)
     STATE_SIZE = 0

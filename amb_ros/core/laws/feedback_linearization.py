@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kinds
 from .base import Law, LawError, chain_coefficients, pack, reference_array
 from ..jit import inline, njit
 from ..params import Params, param
@@ -84,7 +85,7 @@ class FluxSum(_BeamLinearization):
     """Baloh et al. (19)-(20): h2 = (phi1 + phi2) / 2 = r."""
 
     NAME = 'fl_flux_sum'
-    KIND = 0
+    KIND = kinds.FL_FLUX_SUM
     Gains = FluxSumGains
     DESCRIPTION = 'Baloh et al. feedback linearization, constant flux sum (19)-(20)'
 
@@ -102,7 +103,7 @@ class FluxProduct(_BeamLinearization):
     """Baloh et al. (21): h2 = phi1 phi2 = epsilon, applied over the sample."""
 
     NAME = 'fl_flux_product'
-    KIND = 1
+    KIND = kinds.FL_FLUX_PRODUCT
     Gains = FluxProductGains
     DESCRIPTION = 'Baloh et al. feedback linearization, constant flux product (21)'
 

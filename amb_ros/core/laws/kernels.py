@@ -15,16 +15,9 @@ from .digital_inversion import digital_inversion_compute, digital_inversion_rese
 from .pid import pid_compute, pid_reset
 from .backstepping import backstepping_compute, backstepping_reset
 from .clf import clf_reset, praly_compute, sontag_compute
+from .kinds import (BACKSTEPPING, CLF_PRALY, CLF_SONTAG, DIGITAL_INVERSION, EXPLICIT_FL,
+                    FL_FLUX_PRODUCT, FL_FLUX_SUM, PID)
 from ..jit import inline
-
-FL_FLUX_SUM = 0
-FL_FLUX_PRODUCT = 1
-EXPLICIT_FL = 6
-DIGITAL_INVERSION = 3
-PID = 7
-BACKSTEPPING = 2
-CLF_PRALY = 4
-CLF_SONTAG = 5
 
 
 @inline

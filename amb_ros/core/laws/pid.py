@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kinds
 from .base import Law, pack
 from ..jit import njit
 from ..params import Params, param
@@ -44,7 +45,7 @@ class Pid(Law):
     """Bias-current PID with inner current loop, on every rig."""
 
     NAME = 'pid'
-    KIND = 7
+    KIND = kinds.PID
     STATE = ('i_ref_max',)
     PLANTS = ('beam', 'disk', 'shaft', 'zero_bias', 'ball')
     Gains = PidGains
