@@ -212,3 +212,19 @@ def test_the_installed_node_executable_names_itself_in_the_error_line():
     assert out.returncode == 2, out.stderr
     assert re.fullmatch(r'plant: error: parameter rate_hz: 0\.5 is outside \[1\.0, 1000000\.0\]',
                         out.stderr.strip()), out.stderr
+
+
+@pytest.mark.network
+def test_use_sim_time_on_every_node_runs_a_lockstep_rig_with_the_plant_as_the_clock(tmp_path):
+    """A launch file's ``use_sim_time:=true`` for all: the plant takes it, stays on wall time."""
+    bag = tmp_path / 'bag'
+    out = subprocess.run([sys.executable, '-m', 'amb_ros.tools.cli', 'run', 'beam_pid',
+                          '--timing', 'lockstep', '--duration', '0.02', '--no-plot',
+                          '--bag', str(bag), '-p', '/**.use_sim_time:=true'],
+                         capture_output=True, text=True, timeout=240, env=env())
+    assert out.returncode == 0, out.stderr[-2000:]
+    from amb_ros.core.bag.reader import read_bag
+    assert len(read_bag(bag).joint('sensors')) == 200  # every sample: its timers kept going
+    logs = re.search(r'logs in (\S+)', out.stderr)
+    plant = (Path(logs.group(1)) / 'plant.log').read_text() if logs else out.stderr
+    assert 'the /clock source (use_sim_time:=true accepted)' in plant, plant[-1500:]

@@ -52,6 +52,7 @@ class AmbNode(Node):
         self.realtime_priority = declare_priority(self)
         self.scheduler = 'normal'  # what run_node could set up (scheduling.apply_priority)
         self.clock_subscription = None
+        self.clock_source = False  # publishes /clock itself (stay_on_wall_time)
         if self.get_parameter('use_sim_time').value:
             self.follow_sim_clock()
 
@@ -68,6 +69,21 @@ class AmbNode(Node):
         self.clock_subscription = self.create_subscription(
             Clock, '/clock', lambda data: self.accept_clock(self.take(ClockWire, data, '/clock')),
             QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
+
+    def stay_on_wall_time(self):
+        """
+        Keep a clock source on wall time although ``use_sim_time`` is true.
+
+        The lockstep plant publishes ``/clock``: on its own sim time its timers (the resend of a
+        lost sample, the watchdog, the diagnostics) would wait for the samples they drive. A
+        launch file that sets ``use_sim_time:=true`` on every node is the common idiom, so the
+        plant takes it, drops the clock subscription, and its clock stays on wall time.
+        """
+        if self.clock_subscription is not None:
+            self.destroy_subscription(self.clock_subscription)
+            self.clock_subscription = None
+        self._time_source.ros_time_is_active = False
+        self.clock_source = True
 
     def accept_clock(self, ns):
         """

@@ -108,7 +108,9 @@ def startup_summary(node, **fields):
             parts.append(f'{key} [{", ".join(str(v) for v in value)}]')
         else:
             parts.append(f'{key} {value}')
-    if node.has_parameter('use_sim_time'):
+    if getattr(node, 'clock_source', False):
+        parts.append('clock wall time, the /clock source (use_sim_time:=true accepted)')
+    elif node.has_parameter('use_sim_time'):
         sim = bool(node.get_parameter('use_sim_time').value)
         parts.append(f'clock {"sim time (/clock)" if sim else "wall time"}')
     line = f'started: {", ".join(parts)}'

@@ -151,8 +151,9 @@ def declare_structural(node, with_timing=True, clock_source=False):
     """
     Declare ``model``, ``rate_hz`` (and ``timing``) read-only; return their values.
 
-    ``clock_source``: the node publishes the rig's ``/clock`` in lockstep (the plant), so it
-    cannot follow one (``use_sim_time`` would wait on its own timers for ever).
+    ``clock_source``: the node publishes the rig's ``/clock`` in lockstep (the plant). With
+    ``use_sim_time:=true`` (a launch file's idiom for every node) it stays on wall time
+    (``stay_on_wall_time``): its own timers would otherwise wait on the clock they drive.
     """
     model = node.declare_parameter('model', 'beam', ParameterDescriptor(
         description='rig model (beam, disk, shaft, zero_bias, ball)', read_only=True)).value
@@ -169,8 +170,7 @@ def declare_structural(node, with_timing=True, clock_source=False):
             raise named('use_sim_time', 'true needs the /clock of a lockstep plant; a realtime '
                         'node runs on wall time')
         if clock_source and node.get_parameter('use_sim_time').value:
-            raise named('use_sim_time', 'the lockstep plant publishes /clock itself and cannot '
-                        'follow it; leave use_sim_time false')
+            node.stay_on_wall_time()  # it is the /clock source: accepted, said at start-up
     return model, float(rate), timing
 
 
