@@ -1,55 +1,82 @@
 """
-Launch the amb_ros node network of one scenario (what ``amb run`` does on a full Jazzy install).
+Launch the amb_ros node network of one scenario: what ``amb run`` does, on a full Jazzy install.
 
-Usage: ``ros2 launch amb_ros amb.launch.py scenario:=baloh_beam_product_sine``; add
-``namespace:=rig1`` to run the rig as ``/rig1/<node>`` on its own ``/rig1/clock``, beside other
-rigs on the same domain (the scenario files' node sections are ``/**/plant``, ... so they apply
-in any namespace). ``transport:=udp`` (the default) runs every node on UDP over loopback, by a
-Fast DDS profile with subnet discovery, so that a node restarted after a crash gets the next
-sample (Fast DDS 2.14's shared memory does not recover a crashed process); ``fastdds`` leaves
-rmw_fastrtps's own choice (shared memory + UDP), ``shm`` shared memory only. Lockstep needs
-``use_sim_time`` on every node but the plant (the recorder too) and ``run_steps`` on the plant;
-``amb run`` sets both (and records, stops in order and analyzes the bag). No launch package
-exists on PyPI, so this file is not run by the tests.
+Usage: ``ros2 launch amb_ros amb.launch.py scenario:=baloh_beam_product_sine``. Arguments:
+``timing`` (``lockstep`` or ``realtime``; default the scenario's), ``duration`` (rig time [s];
+default the scenario's ``run_duration``; ``0`` in realtime runs until stopped), ``bag`` (the
+recorder's folder; default ``runs/<scenario>_<timing>``), ``namespace`` (``rig1``: the rig runs
+as ``/rig1/<node>`` on its own ``/rig1/clock``, beside other rigs on one domain) and
+``transport`` (``udp``, the default: UDP over loopback by a Fast DDS profile, so a node
+restarted after a crash gets the next sample; ``fastdds``: rmw_fastrtps's own choice;
+``shm``: shared memory only).
+
+The nodes, their parameters (the plant's lockstep protocol and ``run_steps``, the recorder's
+bag, sample count and ``use_sim_time``) and their start order come from the same plan as
+``amb run``'s (``amb_ros.tools.plan.run_plan``). A lockstep run ends when its recorder has
+every sample and closes the bag, a realtime one with a duration when the plant has run it: the
+launch then shuts down (the other nodes on SIGINT). Unlike ``amb run``, Ctrl-C stops
+every node at once (``amb run`` stops the plant first and the recorder last) and nothing
+analyzes the bag afterwards (``amb analyze BAG``). No launch package exists on PyPI: the tests
+check the plan, and run this file against stand-ins of ``launch`` and ``launch_ros``.
 """
 
 import os
+import tempfile
 
+import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import (DeclareLaunchArgument, EmitEvent, OpaqueFunction,
+                            RegisterEventHandler)
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from amb_ros.core.scenario import Scenario
+from amb_ros.tools.plan import run_plan
 from amb_ros.tools.transports import DEFAULT_TRANSPORT, transport_env
-
-NODES = ('recorder', 'controller', 'flux_estimator', 'disturbance', 'plant')
 
 
 def _nodes(context):
-    scenario = LaunchConfiguration('scenario').perform(context)
-    params = os.path.join(get_package_share_directory('amb_ros'), 'config', 'scenarios',
-                          f'{scenario}.yaml')
-    timing = LaunchConfiguration('timing').perform(context)
-    sim_time = timing == 'lockstep'
+    name = LaunchConfiguration('scenario').perform(context)
+    path = os.path.join(get_package_share_directory('amb_ros'), 'config', 'scenarios',
+                        f'{name}.yaml')
     namespace = LaunchConfiguration('namespace').perform(context).strip('/')
-    # the rig's own clock: its sim-time nodes follow its plant, not another rig's
-    remappings = [('/clock', f'/{namespace}/clock')] if namespace else []
+    scenario = Scenario.load(path, namespace or '/').validate()
+    timing = LaunchConfiguration('timing').perform(context) or scenario.timing()
+    duration = LaunchConfiguration('duration').perform(context)
+    duration = float(duration) if duration else scenario.duration()
+    bag = LaunchConfiguration('bag').perform(context) or os.path.join(
+        'runs', f'{name}_{namespace + "_" if namespace else ""}{timing}')
+    plan = run_plan(scenario, timing, duration, bag)
+    with tempfile.NamedTemporaryFile('w', suffix='.yaml', prefix='amb_launch_',
+                                     delete=False) as handle:
+        yaml.safe_dump(plan.sections(), handle, default_flow_style=None)
     env = transport_env(LaunchConfiguration('transport').perform(context))
-    return [Node(package='amb_ros', executable=name, name=name, namespace=namespace,
-                 remappings=remappings, output='screen', additional_env=env,
-                 parameters=[params, {'timing': timing},
-                             {'use_sim_time': sim_time and name != 'plant'},
-                             {'expected_subscribers': 3, 'wait_for_disturbance': True}
-                             if name == 'plant' else {}])
-            for name in NODES]
+    nodes = {node: Node(package='amb_ros', executable=node, name=node, namespace=namespace,
+                        remappings=plan.remappings(), output='screen', additional_env=env,
+                        parameters=[handle.name])
+             for node in plan.start_order}
+    # lockstep: the recorder ends the run once it has every sample; realtime: the plant does
+    # after run_steps samples (with a duration)
+    last = 'recorder' if timing == 'lockstep' else 'plant'
+    ended = RegisterEventHandler(OnProcessExit(
+        target_action=nodes[last],
+        on_exit=[EmitEvent(event=Shutdown(reason=f'the {last} ended the run'))]))
+    return [*nodes.values(), ended]
 
 
 def generate_launch_description():
-    """Declare the scenario, timing, namespace and transport arguments and the five nodes."""
+    """Declare the scenario, timing, duration, bag, namespace and transport; plan the nodes."""
     return LaunchDescription([
         DeclareLaunchArgument('scenario', default_value='baloh_beam_product_sine'),
-        DeclareLaunchArgument('timing', default_value='lockstep'),
+        DeclareLaunchArgument('timing', default_value='',
+                              description='lockstep or realtime (empty: the scenario\'s)'),
+        DeclareLaunchArgument('duration', default_value='',
+                              description='rig time [s] (empty: the scenario\'s run_duration)'),
+        DeclareLaunchArgument('bag', default_value='',
+                              description='bag folder (empty: runs/<scenario>_<timing>)'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='namespace of the rig (empty: the root)'),
         DeclareLaunchArgument('transport', default_value=DEFAULT_TRANSPORT,

@@ -35,14 +35,13 @@ import yaml
 from ..core.bag.completeness import bag_completeness, describe_missing
 from ..core.bag.reader import read_bag
 from ..core.params import ParameterError
-from ..core.scenario import NODES, Scenario, node_fqn, normalize_namespace
+from ..core.scenario import Scenario, node_fqn, normalize_namespace
 from ..nodes import EXECUTABLES
 from ..nodes.scheduling import PRIORITY_MAX
 from .domains import Reservation, max_safe_domain, unsafe_reason
+from .plan import run_plan, START_ORDER, STOP_ORDER
 from .transports import DEFAULT_TRANSPORT, transport_env
 
-START_ORDER = ('recorder', 'controller', 'flux_estimator', 'disturbance', 'plant')
-STOP_ORDER = ('plant', 'disturbance', 'controller', 'flux_estimator', 'recorder')
 DOMAINS = (1, max_safe_domain())  # range of the random ROS_DOMAIN_ID (0: everyone's default)
 DOMAIN_PROBE_S = 1.0    # how long a domain is watched for nodes before it is taken [s]
 DOMAIN_TRIES = 8        # random domains tried before giving up
@@ -255,17 +254,10 @@ def spawn(name, params, env, log, namespace=None, args=()):
 
 def params_file(scenario, timing, duration, bag, storage, namespace=None, priority=0):
     """
-    Write the scenario (overrides applied) as a ROS params file for this run.
+    Write the run's plan (``plan.run_plan``) as a ROS params file.
 
     One section per node, named by its full name (``/plant``, or ``/rig1/plant`` in a
-    namespace), holding what the scenario gives that node (``Scenario.params``: its matching
-    sections merged in file order, the overrides last) and this run's settings: the timing,
-    the plant's lockstep protocol and sample count, ``use_sim_time`` on the recorder in
-    lockstep (it stamps the bag from the rig's clock; the loop nodes take their time from the
-    sample stamps and need no ``/clock`` work), the recorder's bag. A lockstep run of N
-    samples is ended by its recorder: the plant holds its writers after the last sample
-    (``hold_at_end``) until the recorder, told N (``lockstep_samples``), has every sample of
-    every loop topic.
+    namespace), holding what the scenario gives that node and this run's settings.
 
     Parameters
     ----------
@@ -290,30 +282,7 @@ def params_file(scenario, timing, duration, bag, storage, namespace=None, priori
         A temporary YAML file.
 
     """
-    namespace = scenario.namespace if namespace is None else normalize_namespace(namespace)
-    rate = scenario.rate_hz()
-    nodes = {}
-    for node in NODES:
-        values = scenario.params(node, namespace)
-        values.pop('run_duration', None)
-        values['timing'] = timing
-        if timing == 'lockstep' and node == 'recorder':
-            values['use_sim_time'] = True
-        if priority:
-            values['realtime_priority'] = int(priority)
-        nodes[node] = values
-    plant = nodes['plant']
-    plant['expected_subscribers'] = 3
-    plant['wait_for_disturbance'] = True
-    plant['wait_for_flux'] = True  # lockstep: a restarted estimator loses no sample
-    if timing == 'lockstep' or duration > 0.0:  # realtime too: counted from the first sample
-        plant['run_steps'] = int(round(duration * rate))
-    nodes['recorder'].update(path=str(bag), storage=storage)
-    if timing == 'lockstep' and plant.get('run_steps'):  # the recorder ends the run
-        plant['hold_at_end'] = True
-        nodes['recorder'].update(lockstep_samples=plant['run_steps'], rate_hz=float(rate))
-    data = {node_fqn(node, namespace): {'ros__parameters': values}
-            for node, values in nodes.items()}
+    data = run_plan(scenario, timing, duration, bag, storage, namespace, priority).sections()
     handle = tempfile.NamedTemporaryFile('w', suffix='.yaml', prefix='amb_run_', delete=False)
     yaml.safe_dump(data, handle, default_flow_style=None)
     handle.close()
