@@ -1,12 +1,24 @@
 """ament_python package definition of amb_ros (also pip-installable into a venv)."""
 
+import ast
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = 'amb_ros'
-NODES = ['plant', 'flux_estimator', 'controller', 'disturbance', 'recorder', 'player',
-         'container']
+
+
+def executables():
+    """Read the node executables that ``amb_ros/nodes/__init__.py`` lists (not imported)."""
+    tree = ast.parse((Path(__file__).parent / PACKAGE / 'nodes' / '__init__.py').read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], 'id', '') == 'EXECUTABLES':
+            return list(ast.literal_eval(node.value))
+    raise RuntimeError('amb_ros/nodes/__init__.py lists no EXECUTABLES')
+
+
+NODES = executables()
 
 setup(
     name=PACKAGE,

@@ -21,9 +21,7 @@ check the plan, and run this file against stand-ins of ``launch`` and ``launch_r
 """
 
 import os
-import tempfile
 
-import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import (DeclareLaunchArgument, EmitEvent, OpaqueFunction,
@@ -50,13 +48,11 @@ def _nodes(context):
     bag = LaunchConfiguration('bag').perform(context) or os.path.join(
         'runs', f'{name}_{namespace + "_" if namespace else ""}{timing}')
     plan = run_plan(scenario, timing, duration, bag)
-    with tempfile.NamedTemporaryFile('w', suffix='.yaml', prefix='amb_launch_',
-                                     delete=False) as handle:
-        yaml.safe_dump(plan.sections(), handle, default_flow_style=None)
+    params = str(plan.write('amb_launch_'))
     env = transport_env(LaunchConfiguration('transport').perform(context))
     nodes = {node: Node(package='amb_ros', executable=node, name=node, namespace=namespace,
                         remappings=plan.remappings(), output='screen', additional_env=env,
-                        parameters=[handle.name])
+                        parameters=[params])
              for node in plan.start_order}
     # lockstep: the recorder ends the run once it has every sample; realtime: the plant does
     # after run_steps samples (with a duration)

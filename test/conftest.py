@@ -13,6 +13,7 @@ import subprocess
 import pytest
 
 from amb_ros.core.scenario import Scenario
+from amb_ros.nodes import EXECUTABLES
 from amb_ros.core.simulation import simulate
 
 
@@ -45,8 +46,7 @@ def run_scenario():
 
 
 #: Executables and modules that start ROS nodes.
-NODE_PROGRAMS = ('plant', 'flux_estimator', 'controller', 'disturbance', 'recorder', 'player',
-                 'container', 'colcon', 'dask', 'dask-scheduler', 'dask-worker')
+NODE_PROGRAMS = EXECUTABLES + ('colcon', 'dask', 'dask-scheduler', 'dask-worker')
 NODE_MODULES = ('amb_ros.nodes.', 'amb_ros.tools.echo_chain', 'amb_ros.tools.transport_floor')
 #: ``amb`` subcommands that start ROS nodes (or a Dask cluster: ``sweep``).
 NETWORK_COMMANDS = ('run', 'param', 'bench', 'sweep')

@@ -21,7 +21,7 @@ from amb_ros.core.laws import LAWS
 from amb_ros.core.params import ParameterError
 from amb_ros.core.plants import PlantParams
 from amb_ros.core.scenario import Scenario, node_fqn, normalize_namespace, parse_params_file
-from amb_ros.core.scenario import scenario_dir, section_matches
+from amb_ros.core.scenario import NODES, scenario_dir, section_matches
 from amb_ros.tools.launcher import (STOP_ORDER, domain_nodes, free_domain, namespace_args,
                                     params_file, start_network, stop)
 
@@ -122,15 +122,14 @@ def test_params_file_names_the_rigs_nodes(tmp_path):
         data = yaml.safe_load(path.read_text())
     finally:
         path.unlink()
-    names = ('plant', 'flux_estimator', 'controller', 'disturbance', 'recorder')
-    assert sorted(data) == sorted(f'/rig1/{n}' for n in names)
+    assert sorted(data) == sorted(f'/rig1/{n}' for n in NODES)
     plant = data['/rig1/plant']['ros__parameters']
     assert plant['v_max'] == raw['/**/plant']['ros__parameters']['v_max']
     assert plant['run_steps'] == 100 and 'use_sim_time' not in plant
     assert 'run_duration' not in plant
     controller = data['/rig1/controller']['ros__parameters']
     assert controller['pid'] == raw['/**/controller']['ros__parameters']['pid']
-    for name in names[1:]:  # the recorder stamps the bag from the rig clock; the loop
+    for name in NODES[1:]:  # the recorder stamps the bag from the rig clock; the loop
         values = data[f'/rig1/{name}']['ros__parameters']  # nodes take the sample stamps
         assert values.get('use_sim_time', False) is (name == 'recorder'), name
         assert values['timing'] == 'lockstep' and values['model'] == 'beam', name

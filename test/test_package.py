@@ -12,8 +12,10 @@ from pathlib import Path
 
 import pytest
 
+from amb_ros.nodes import EXECUTABLES as NODE_EXECUTABLES
+
 ROOT = Path(__file__).resolve().parents[1]
-EXECUTABLES = {'plant', 'flux_estimator', 'controller', 'disturbance', 'recorder', 'player'}
+EXECUTABLES = set(NODE_EXECUTABLES) - {'container'}
 
 
 def test_setup_cfg_installs_scripts_into_lib_amb_ros():

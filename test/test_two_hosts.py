@@ -19,6 +19,7 @@ from amb_ros.core.bag.reader import read_bag
 from amb_ros.core.scenario import Scenario
 from amb_ros.core.simulation import simulate
 from amb_ros.tools.launcher import executable, params_file, stop
+from amb_ros.tools.plan import STOP_ORDER
 
 from rosnet import BASE_DOMAIN
 
@@ -91,7 +92,7 @@ def test_lockstep_split_over_two_hosts_equals_amb_sim(tmp_path, two_hosts):
         assert code == 0, [(tmp_path / f'{n}.log').read_text()[-1500:]
                            for n in ('plant', 'recorder')]
     finally:
-        for node in ('plant', 'disturbance', 'controller', 'flux_estimator', 'recorder'):
+        for node in STOP_ORDER:
             if node in processes:
                 stop(processes[node])
         params.unlink(missing_ok=True)

@@ -4,6 +4,8 @@ import os
 import signal
 import sys
 
+#: The one list of the package's node executables (``setup.py`` installs them, ``amb run`` and the
+#: tests start them): one per rig node (``core.scenario.NODES``), the player and the container.
 EXECUTABLES = ('plant', 'controller', 'flux_estimator', 'disturbance', 'recorder', 'player',
                'container')
 #: SIGINT/SIGTERM that arrived while a node executable was still importing (``run_node`` then

@@ -282,11 +282,7 @@ def params_file(scenario, timing, duration, bag, storage, namespace=None, priori
         A temporary YAML file.
 
     """
-    data = run_plan(scenario, timing, duration, bag, storage, namespace, priority).sections()
-    handle = tempfile.NamedTemporaryFile('w', suffix='.yaml', prefix='amb_run_', delete=False)
-    yaml.safe_dump(data, handle, default_flow_style=None)
-    handle.close()
-    return Path(handle.name)
+    return run_plan(scenario, timing, duration, bag, storage, namespace, priority).write()
 
 
 def stop(process, timeout=5.0):

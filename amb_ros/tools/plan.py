@@ -9,6 +9,7 @@ lockstep, the rig's own ``/clock`` in a namespace, and the order. Nothing here i
 """
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from ..core.scenario import NODES, node_fqn, normalize_namespace
 
@@ -49,6 +50,15 @@ class RunPlan:
         """``[(from, to)]`` of every node: the rig's own clock in a namespace."""
         ns = self.namespace.rstrip('/')
         return [('/clock', f'{ns}/clock')] if ns else []
+
+    def write(self, prefix='amb_run_'):
+        """Write ``sections`` as a temporary ROS params file; return its path."""
+        import tempfile
+        import yaml
+        with tempfile.NamedTemporaryFile('w', suffix='.yaml', prefix=prefix,
+                                         delete=False) as handle:
+            yaml.safe_dump(self.sections(), handle, default_flow_style=None)
+        return Path(handle.name)
 
     def sections(self):
         """Return the params file of the run: ``{full node name: {'ros__parameters': tree}}``."""
