@@ -9,7 +9,6 @@ finishes an interrupted sweep without rerunning a finished point.
 """
 
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -18,7 +17,7 @@ from ...core.params import ParameterError
 from ..cli import positive_seconds
 from . import axes as ax
 from .point import Job, STATUSES
-from .store import read_rows, read_spec, RowLog, SWEEP_FILE, write_spec, write_tables
+from .store import plain, read_rows, read_spec, RowLog, SWEEP_FILE, write_spec, write_tables
 
 
 def _fail(message):
@@ -138,7 +137,7 @@ def run(spec, folder, args, quiet=False):
     ordered = [rows[i] for i in sorted(rows)]
     if args.json:
         for row in ordered:
-            print(json.dumps({k: _json(v) for k, v in row.items()}))
+            print(json.dumps(plain(row)))
     counts = {s: sum(r['status'] == s for r in ordered) for s in STATUSES}
     summary = ', '.join(f'{n} {s}' for s, n in counts.items() if n)
     if plan.samples:
@@ -151,10 +150,6 @@ def run(spec, folder, args, quiet=False):
         pages = plot_sweep(ordered, plan, folder, spec['scenario'])
         print(f'plots: {", ".join(str(p) for p in pages)}', file=sys.stderr)
     return 0
-
-
-def _json(value):
-    return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
 def add_parser(sub):

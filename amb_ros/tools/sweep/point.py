@@ -9,8 +9,7 @@ time. A failing point is a row, never an exception out of the worker.
 """
 
 from dataclasses import dataclass
-import hashlib
-import json
+from pathlib import Path
 import time
 
 import numpy as np
@@ -36,7 +35,8 @@ class Job:
     scenario : str
         Scenario name.
     data : dict
-        The scenario's params-file content, parsed once by the client.
+        The scenario's params-file content, parsed once by the client (a worker needs no
+        file).
     duration : float or None
         Run length [s] (None: the scenario's).
     saturation_limit : float
@@ -54,22 +54,6 @@ class Job:
     saturation_limit: float = 0.2
     sensitivity: str = ''
     bags: str = ''
-
-    def digest(self):
-        """Key of the scenario content (a worker builds each scenario once)."""
-        text = json.dumps([self.scenario, self.data], sort_keys=True, default=str)
-        return hashlib.sha1(text.encode()).hexdigest()
-
-
-_BASES = {}  # per worker process: Job.digest() -> base Scenario
-
-
-def base_scenario(job):
-    """Return the job's scenario, built once per process (each point adds its overrides)."""
-    key = job.digest()
-    if key not in _BASES:
-        _BASES[key] = Scenario(job.scenario, job.data)
-    return _BASES[key]
 
 
 def _worker_address():
@@ -111,8 +95,7 @@ def run_point(job, index, overrides, worker='local'):
     start = time.perf_counter()
     row = {'point': index}
     try:
-        base = base_scenario(job)
-        scenario = Scenario(base.name, base.data).override(overrides)
+        scenario = Scenario(job.scenario, job.data).override(overrides)
         run = simulate(scenario, job.duration)
         metadata = sim_metadata(scenario, overrides)
         metrics = run_metrics(run, metadata)
@@ -122,7 +105,6 @@ def run_point(job, index, overrides, worker='local'):
         if job.sensitivity:
             row.update(sensitivity_columns(scenario, job.sensitivity == 'measured'))
         if job.bags:
-            from pathlib import Path
             from ...core.bag.writer import write_run
             write_run(run, Path(job.bags) / f'point_{index:05d}', 'mcap', metadata)
     except Exception as err:  # a failing point is a row with its message; the sweep goes on

@@ -16,15 +16,15 @@ import math
 import sys
 import time
 
-from .point import run_batch, STATUSES
+from .point import run_batch
 
 #: Batches per worker a sweep is cut into (more: finer progress and resume, more overhead).
 BATCHES_PER_WORKER = 16
 MAX_BATCH = 32
 #: Worker settings of a local cluster. A worker samples its task thread's stack every 10 ms
 #: for its dashboard profile, which took the GIL from the runs: a point cost 1.44x what it
-#: costs in a plain loop, 1.07x without (``amb bench --only sweep``). The event loop's health
-#: check every 20 ms is slowed to 0.5 s for the same reason.
+#: costs in a plain loop, 0.95-1.08x without (``amb bench --only sweep``). The event loop's
+#: health check every 20 ms is slowed to 0.5 s for the same reason.
 WORKER_CONFIG = {'distributed.worker.profile.enabled': False,
                  'distributed.admin.tick.interval': '500ms'}
 
@@ -59,12 +59,10 @@ class Progress:
         self.start_done = done
         self.enabled, self.out = enabled, out
         self.start = time.monotonic()
-        self.counts = dict.fromkeys(STATUSES, 0)
 
     def add(self, row):
         """Count one finished row and redraw the line."""
         self.done += 1
-        self.counts[row['status']] += 1
         self.failed += row['status'] != 'ok'
         if self.enabled:
             self.out.write('\r' + self.line())

@@ -120,7 +120,7 @@ class RowLog:
 
     def add(self, row):
         """Append one row (JSON, NaN as null) and flush it to the file."""
-        self.handle.write(json.dumps(_plain(row)) + '\n')
+        self.handle.write(json.dumps(plain(row)) + '\n')
         self.handle.flush()
 
     def close(self):
@@ -128,7 +128,8 @@ class RowLog:
         self.handle.close()
 
 
-def _plain(row):
+def plain(row):
+    """Return a row fit for JSON: a NaN or infinite number as null."""
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
             for k, v in row.items()}
 
