@@ -4,7 +4,8 @@ Plot reports of recorded runs (PNG, Agg): four pages per bag and a comparison pa
 - ``overview.png``: positions per DOF with their reference, coil currents, flux density per
   coil (true solid, estimated dashed, one colour per coil), voltages with the supply limit,
   the flux plane of the first coil pair (Baloh et al. Fig. 4) and the loop-latency histogram
-  (for a run in process, which has no latency, the phase portrait).
+  of a realtime run (a lockstep or in-process bag, timed on the rig's clock, has no latency:
+  its phase portrait).
 - ``orbit.png``: the rotor orbit, x-y for the disk, y-z at each bearing plane for the shaft
   (no page for a one-DOF rig).
 - ``psd.png``: power spectral density of the position error per DOF and of the coil currents
@@ -370,11 +371,12 @@ def _flux_panel(ax, data, plant, t0, marks):
 
 def _latency_panel(ax, data, sensors, voltage, plant):
     """
-    Draw the loop latency in bag time, or for a run with none (in process) the phase portrait.
+    Draw the loop latency in bag time, or for a run with none the phase portrait.
 
-    The recorder's receive times give a latency for every network run, lockstep included;
-    ``amb sim`` stamps its bag with the samples' own times, so it shows each DOF's position
-    against its velocity instead, as shares of the DOF's clearance.
+    A realtime network's bag times are the recorder's receive times, so they hold the loop's
+    latency. A lockstep bag is timed on the rig's clock and ``amb sim`` stamps its bag with
+    the samples' own times: such a run shows each DOF's position against its velocity
+    instead, as shares of the DOF's clearance.
     """
     lat = np.zeros(0)
     if voltage is not None and len(voltage):
@@ -387,7 +389,7 @@ def _latency_panel(ax, data, sensors, voltage, plant):
         return
     rotor = data.joint(T.TRUTH_ROTOR)
     if plant is None or rotor is None or not len(rotor) or not rotor.velocity.size:
-        _note(ax, 'no latency in bag time (an in-process run) and no truth/rotor:\n'
+        _note(ax, 'no latency in bag time (lockstep or amb sim) and no truth/rotor:\n'
                   'nothing to draw')
         ax.set_title('Loop latency / phase portrait')
         return
@@ -395,7 +397,7 @@ def _latency_panel(ax, data, sensors, voltage, plant):
     for j, name in enumerate(rotor.names):
         ax.plot(*pixels(rotor.position[:, j] / clearance[j], rotor.velocity[:, j]
                         / clearance[j]), lw=0.7, label=name)
-    ax.set(title='Phase portrait (an in-process run has no loop latency)',
+    ax.set(title='Phase portrait (no loop latency in bag time: lockstep or amb sim)',
            xlabel='position / clearance', ylabel='velocity / clearance [1/s]')
     _legend(ax, fontsize=7)
 
