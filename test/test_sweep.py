@@ -37,7 +37,7 @@ def test_a_range_over_an_integer_parameter_gives_integers():
     assert seeds.values == (0, 1, 2, 3, 4) and all(type(v) is int for v in seeds.values)
     omega = ax.parse_range('controller.pid.omega=100:200:3')
     assert ax.integral(omega, scenario) == omega  # a float parameter keeps its floats
-    ax.check(scenario.name, scenario.data, ax.Plan([seeds]), 0.1)
+    ax.check(scenario.name, scenario.data, ax.Plan([seeds]))
 
 
 def test_the_grid_is_the_full_product_with_the_last_axis_fastest():
@@ -114,7 +114,7 @@ def test_every_value_is_validated_as_p_is_before_anything_runs(text, words):
     scenario = Scenario.load('beam_pid')
     plan = ax.Plan([ax.parse_grid(text)])
     with pytest.raises(ParameterError) as err:
-        ax.check(scenario.name, scenario.data, plan, 0.5)
+        ax.check(scenario.name, scenario.data, plan)
     assert words in str(err.value)
 
 

@@ -85,8 +85,7 @@ def command_s(side, workers):
         argv = [sys.executable, '-m', 'amb_ros.tools.cli', 'sweep', SCENARIO,
                 '--duration', str(DURATION), '--workers', str(workers),
                 '--out', str(Path(folder) / 'sweep')]
-        argv += ['--range', f'controller.pid.omega=80:400:{side}',
-                 '--range', f'controller.pid.zeta=0.4:1.5:{side}']
+        argv += [word for axis in grid_axes(side) for word in ('--range', axis.text)]
         start = time.perf_counter()
         subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         return time.perf_counter() - start

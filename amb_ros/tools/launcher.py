@@ -121,8 +121,8 @@ def domain_nodes(domain, wait=DOMAIN_PROBE_S, settle=0.0):
             time.sleep(0.05)
             seen = {node_fqn(n, ns) for n, ns in probe.get_node_names_and_namespaces()
                     if n != 'amb_run_domain_probe'}
-            if seen and not names:
-                deadline = min(deadline, time.monotonic() + settle)
+            if seen and not names:  # the first node: watch ``settle`` more for the others
+                deadline = time.monotonic() + settle
             names |= seen
             if names and not settle:
                 break
@@ -176,13 +176,14 @@ def free_domain(domain=None, probe=None, rng=random, namespace=None, reservation
             raise ParameterError(reason)
         ns = normalize_namespace(namespace or '/')
         ours = {node_fqn(name, ns) for name in STOP_ORDER}
-        watch = probe or (lambda d: domain_nodes(d, settle=DOMAIN_PROBE_S))
-        clash = sorted(set(watch(int(domain))) & ours)
+        seen = probe(int(domain)) if probe else domain_nodes(int(domain), settle=DOMAIN_PROBE_S)
+        clash = sorted(set(seen) & ours)
         if clash:
             raise ParameterError(f'ROS_DOMAIN_ID {domain} already runs {", ".join(clash)} '
                                  '(another rig of these names); choose another --domain or '
                                  '--namespace')
         return int(domain)
+    probe = probe or domain_nodes  # a random domain is skipped at its first node
     tried = []
     for _ in range(DOMAIN_TRIES):
         candidate = rng.randint(*DOMAINS)
@@ -191,7 +192,7 @@ def free_domain(domain=None, probe=None, rng=random, namespace=None, reservation
         tried.append(candidate)
         if not reservation.take([candidate]):
             continue
-        if not (probe or domain_nodes)(candidate):
+        if not probe(candidate):
             return candidate
         reservation.release([candidate])
     raise ParameterError(f'no free ROS domain found (tried {", ".join(map(str, tried))})')
@@ -257,24 +258,8 @@ def params_file(scenario, timing, duration, bag, storage, namespace=None, priori
     Write the run's plan (``plan.run_plan``) as a ROS params file.
 
     One section per node, named by its full name (``/plant``, or ``/rig1/plant`` in a
-    namespace), holding what the scenario gives that node and this run's settings.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        Loaded, overridden scenario.
-    timing : str
-        ``lockstep`` or ``realtime``.
-    duration : float
-        Run length [s] of rig time (0 in realtime: until stopped).
-    bag : Path
-        Bag folder for the recorder.
-    storage : str
-        ``mcap`` or ``sqlite3``.
-    namespace : str, optional
-        The rig's namespace (default: the scenario's).
-    priority : int
-        ``realtime_priority`` of every node (0: the normal scheduler).
+    namespace), holding what the scenario gives that node and this run's settings; the
+    parameters are ``run_plan``'s.
 
     Returns
     -------

@@ -484,6 +484,22 @@ def settled_index(t, error, reference=None, least=256):
 
     0 for a short run; a DOF that never settles leaves the second half of the run; the
     spectrum keeps at least ``least`` samples.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Time [s].
+    error : ndarray, shape (n, ndof)
+        Reference minus position [m or rad].
+    reference : ndarray, shape (n, ndof), optional
+        The reference (its last jump starts a DOF's settling, as in the metrics).
+    least : int
+        Fewest samples kept.
+
+    Returns
+    -------
+    int
+
     """
     if t is None or len(t) <= least:
         return 0

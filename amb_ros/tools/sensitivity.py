@@ -209,7 +209,7 @@ def measure_scenario(args, scenario, out):
     settle = _settle(args, model, signal)
     options = {} if settle is None else {'settle': settle}
     results = []
-    for name in dofs:
+    for count, name in enumerate(dofs, 1):
         j = plant.DOFS.index(name)
         amplitude = (args.amplitude if args.amplitude is not None
                      else AMPLITUDE * float(np.atleast_1d(plant.clearance_box())[j]))
@@ -218,7 +218,7 @@ def measure_scenario(args, scenario, out):
         bag = out / name
         if bag.exists():
             raise ValueError(f'bag {bag} already exists')
-        progress(f'{name} ({dofs.index(name) + 1} of {len(dofs)}): {signal}, '
+        progress(f'{name} ({count} of {len(dofs)}): {signal}, '
                  f'{plan.duration:.3g} s of rig time' + (' through the network'
                                                          if args.network else ''))
         meta = {PLAN_KEY: _plan_dict(plan, j, amplitude, band)}
@@ -441,7 +441,7 @@ def measure_compliance_of(args, scenario):
     dofs = args.dof or [d for j, d in enumerate(plant.DOFS) if _has_channel(plant, j)]
     band = tuple(args.band) if args.band else default_band(scenario)
     results = []
-    for name in dofs:
+    for count, name in enumerate(dofs, 1):
         if name not in plant.DOFS:
             raise ValueError(f'unknown DOF {name}; {scenario.model()} has '
                              f'{", ".join(plant.DOFS)}')
@@ -451,7 +451,7 @@ def measure_compliance_of(args, scenario):
         omega = 2.0 * np.pi * band[1] / 10.0
         amplitude = (args.amplitude if args.amplitude is not None else AMPLITUDE * float(
             np.atleast_1d(plant.clearance_box())[j]) * plant.M[j, j] * omega ** 2)
-        progress(f'the compliance of {name} ({dofs.index(name) + 1} of {len(dofs)})')
+        progress(f'the compliance of {name} ({count} of {len(dofs)})')
         result = measure_compliance(scenario, j, args.signal or 'stepped_sine', band,
                                     amplitude, args.resolution, args.min_coherence)
         result['source'] = 'amb sim'

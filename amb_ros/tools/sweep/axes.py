@@ -255,7 +255,7 @@ def nominal_value(scenario, name):
     return float(value)
 
 
-def check(scenario_name, scenario_data, plan, duration):
+def check(scenario_name, scenario_data, plan):
     """
     Validate every value of the plan as ``amb sim -p`` would, before anything runs.
 
@@ -280,8 +280,6 @@ def check(scenario_name, scenario_data, plan, duration):
             validate_overrides(scenario_name, scenario_data,
                                list(plan.fixed) + [assignment(axis.name, value)],
                                f'{axis.text or axis.name} (value {format_value(value)})')
-    if duration is not None and not 0.0 < duration < math.inf:
-        raise ParameterError(f'--duration {duration:g} must be a positive number of seconds')
 
 
 def validate_overrides(name, data, assignments, origin):

@@ -55,7 +55,7 @@ def new_spec(args):
         raise ParameterError(f'a parameter is varied twice: {", ".join(names)}')
     if not 0.0 <= args.saturation_limit <= 1.0:
         raise ParameterError(f'--saturation-limit {args.saturation_limit:g} is not in [0, 1]')
-    ax.check(scenario.name, scenario.data, plan, args.duration)
+    ax.check(scenario.name, scenario.data, plan)
     return {'scenario': scenario.name, 'data': scenario.data, 'plan': plan,
             'duration': args.duration, 'saturation_limit': args.saturation_limit,
             'sensitivity': ('measured' if args.measured else 'theory') if args.sensitivity
