@@ -27,8 +27,9 @@ class Network:
     """The five nodes of a scenario as processes; every one ended by PID on ``close``."""
 
     def __init__(self, tmp, name, overrides=(), timing='lockstep', duration=0.0, domain=1,
-                 transport=DEFAULT_TRANSPORT):
+                 transport=DEFAULT_TRANSPORT, composed=()):
         self.domain = BASE_DOMAIN + domain
+        self.composed = tuple(composed)  # these nodes share one ``container`` process
         self.env = isolated_env(self.domain, transport)
         self.scenario = Scenario.load(name).override(list(overrides)).validate()
         self.bag = Path(tmp) / 'bag'
@@ -44,12 +45,22 @@ class Network:
             raise
 
     def start(self, node):
-        """Start ``node`` with the run's params file."""
-        log = open(self.logs / f'{node}.log', 'a')
-        self.processes[node] = subprocess.Popen(
-            executable(node) + ['--ros-args', '--params-file', str(self.params)],
-            stdout=log, stderr=subprocess.STDOUT, env=self.env)
-        return self.processes[node]
+        """Start ``node`` with the run's params file (the container, for a composed node)."""
+        if node in self.composed:
+            if node in self.processes:  # the container of an earlier one holds it
+                return self.processes[node]
+            names, command = self.composed, executable('container') + list(self.composed)
+        else:
+            names, command = (node,), executable(node)
+        log = open(self.logs / f'{self.log_name(node)}.log', 'a')
+        process = subprocess.Popen(command + ['--ros-args', '--params-file', str(self.params)],
+                                   stdout=log, stderr=subprocess.STDOUT, env=self.env)
+        self.processes.update(dict.fromkeys(names, process))
+        return process
+
+    def log_name(self, node):
+        """Name of the log of ``node``'s process (``container`` for a composed node)."""
+        return 'container' if node in self.composed else node
 
     def kill(self, node):
         process = self.processes[node]
@@ -81,7 +92,7 @@ class Network:
         return codes
 
     def log(self, node):
-        return (self.logs / f'{node}.log').read_text()
+        return (self.logs / f'{self.log_name(node)}.log').read_text()
 
 
 def wait_for(predicate, timeout, step=0.05, spin=None):

@@ -69,3 +69,26 @@ def test_missing_samples_are_counted_from_the_stamps():
     stamps = np.arange(100) * 1000
     assert stamp_gaps(stamps) == 0
     assert stamp_gaps(np.delete(stamps, [10, 11, 50])) == 3
+
+
+class Received:
+    """The receive times of a topic in a bag (what ``achieved_rate_fraction`` reads)."""
+
+    def __init__(self, bag_ns):
+        self.bag_ns = bag_ns
+
+    def __len__(self):
+        return len(self.bag_ns)
+
+
+def test_achieved_rate_is_the_receive_rate_over_the_set_rate_of_a_realtime_bag():
+    from types import SimpleNamespace
+    from amb_ros.core.metrics import achieved_rate_fraction
+    sensors = Received(10**9 + np.arange(1001) * 1_250_000)  # one sample every 1.25 ms
+    realtime = SimpleNamespace(custom={'timing': 'realtime', 'rate_hz': 1000.0})
+    missing = {}
+    assert achieved_rate_fraction(realtime, sensors, missing) == pytest.approx(0.8)
+    assert not missing
+    lockstep = SimpleNamespace(custom={'timing': 'lockstep', 'rate_hz': 1000.0})
+    assert achieved_rate_fraction(lockstep, sensors, missing) is None
+    assert 'realtime runs only' in missing['achieved_rate_fraction']

@@ -38,6 +38,8 @@ METRICS = {
     'stale_fraction': ('', 'stale_steps over the samples'),
     'loop_latency_us_p50': ('us', 'median bag time from sensors k to voltage k'),
     'loop_latency_us_p99': ('us', '99th percentile of the same'),
+    'achieved_rate_fraction': ('', 'realtime: sensor samples over the wall time from the first '
+                               'to the last (bag receive times), over the set rate'),
     'shadow_rms_difference': ('V', 'per shadow law: rms of its command minus the applied one'),
 }
 
@@ -211,6 +213,23 @@ def loop_timing(sensor_stamps, sensor_bag, voltage_stamps, voltage_bag):
     return out
 
 
+def achieved_rate_fraction(data, sensors, missing):
+    """
+    Realtime: the sample rate achieved, from the bag's receive times, over the set rate.
+
+    (samples - 1) / (receive time of the last - that of the first) / ``rate_hz`` of the bag's
+    custom data; None (the reason in ``missing``) for a lockstep bag, whose bag times are the
+    rig's, or one without the set rate.
+    """
+    rate = data.custom.get('rate_hz')
+    if data.custom.get('timing') != 'realtime' or not rate or len(sensors) < 2:
+        missing['achieved_rate_fraction'] = ('realtime runs only (the bag times of a lockstep '
+                                             'run are rig time), with rate_hz in the custom data')
+        return None
+    span = (int(sensors.bag_ns[-1]) - int(sensors.bag_ns[0])) * 1e-9
+    return (len(sensors) - 1) / span / float(rate) if span > 0 else None
+
+
 def topic_rates(data):
     """Mean message rate of every JointState topic from its stamps [Hz]."""
     rates = {}
@@ -371,6 +390,7 @@ def analyze(data, model=None, rig=None):
         missing['voltage_saturation_fraction'] = (
             'no voltage topic' if voltage is None or not len(voltage)
             else 'no supply limit (v_max) in the bag\'s custom data')
+    out['achieved_rate_fraction'] = achieved_rate_fraction(data, sensors, missing)
     if voltage is not None and len(voltage):
         out.update(loop_timing(sensors.stamp_ns, sensors.bag_ns, voltage.stamp_ns,
                                voltage.bag_ns))

@@ -4,6 +4,8 @@
 The loop nodes only move bytes: a raw subscription hands the serialized message to a
 ``core.wire`` codec, which checks it (names, lengths, finite, in range); a refused message is
 counted under ``rejected`` and logged (throttled, the reason shortened) and the node goes on.
+In a process that delivers in process (``intraprocess.enable``, the ``container``) the loop
+publishers (``create_loop_publisher``) hand their bytes straight to the same callbacks.
 ``lifecycle.run_node`` spins a node until ``finished`` and exits with ``exit_code``.
 """
 
@@ -15,6 +17,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
+from . import intraprocess
 from .diagnostics import Diagnostics, RateMeter
 from .messages import LOOP_QOS
 from .parameters import shorten
@@ -52,6 +55,7 @@ class AmbNode(Node):
         self.realtime_priority = declare_priority(self)
         self.scheduler = 'normal'  # what run_node could set up (scheduling.apply_priority)
         self.clock_subscription = None
+        self.in_process = {}       # subscription -> its intraprocess.Reader (a container)
         self.clock_source = False  # publishes /clock itself (stay_on_wall_time)
         if self.get_parameter('use_sim_time').value:
             self.follow_sim_clock()
@@ -66,9 +70,9 @@ class AmbNode(Node):
         (best effort, depth 1) as rclpy's.
         """
         self._time_source.detach_node()
-        self.clock_subscription = self.create_subscription(
+        self.clock_subscription = self.subscribe_bytes(
             Clock, '/clock', lambda data: self.accept_clock(self.take(ClockWire, data, '/clock')),
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
 
     def stay_on_wall_time(self):
         """
@@ -130,8 +134,40 @@ class AmbNode(Node):
         return 0, 'ok', dict(self.counts)
 
     def subscribe_bytes(self, msg_type, topic, callback, qos):
-        """Subscribe to ``topic`` taking the serialized message (``bytes``), no object built."""
-        return self.create_subscription(msg_type, topic, callback, qos, raw=True)
+        """
+        Subscribe to ``topic`` taking the serialized message (``bytes``), no object built.
+
+        In a process that delivers in process, ``callback`` is also the topic's in-process
+        reader: the loop publishers of the process call it directly, and their DDS copies
+        (sent when a reader outside the process matched) are dropped (``intraprocess``).
+        """
+        bus = intraprocess.BUS
+        if bus is None:
+            return self.create_subscription(msg_type, topic, callback, qos, raw=True)
+        reader = intraprocess.Reader(callback)
+        subscription = self.create_subscription(msg_type, topic, reader.from_dds, qos, raw=True)
+        bus.add(subscription.topic_name, reader)
+        self.in_process[subscription] = reader
+        return subscription
+
+    def destroy_subscription(self, subscription):
+        """Destroy ``subscription`` (and its in-process reader)."""
+        reader = self.in_process.pop(subscription, None)
+        if reader is not None:
+            intraprocess.BUS.remove(subscription.topic_name, reader)
+        return super().destroy_subscription(subscription)
+
+    def create_loop_publisher(self, msg_type, topic, qos=LOOP_QOS):
+        """
+        Create a publisher of serialized loop messages (``publish(bytes)``).
+
+        In a process that delivers in process it is an ``intraprocess.LoopPublisher``: the
+        readers of the process get each message directly, DDS only when a reader outside the
+        process has matched.
+        """
+        publisher = self.create_publisher(msg_type, topic, qos)
+        bus = intraprocess.BUS
+        return publisher if bus is None else intraprocess.LoopPublisher(publisher, bus)
 
     def take(self, wire, data, topic):
         """

@@ -4,14 +4,20 @@
 ``container flux_estimator controller --ros-args --params-file <scenario>.yaml`` runs the named
 nodes as a ROS 2 component container would: each keeps its name, namespace, parameters (the
 params file's section for its name) and topics; they share one process, one DDS participant
-and one executor, so their messages to each other skip the process boundary. The trade is
-isolation: one GIL (the nodes take turns on one core), and a crash ends them all. ``amb run
---compose`` starts one for the estimator, controller and disturbance; separate processes stay
-the default and ``ros2 run amb_ros <node>`` keeps working for each.
+and one executor, and their loop messages to each other are delivered in process
+(``intraprocess``): the publisher calls the subscriber's callback with the serialized bytes,
+no DDS in between, and DDS carries a message only to a reader outside the process (a
+recorder or a controller elsewhere, a user's ``ros2 topic echo``). The trade is isolation:
+one GIL (the nodes take turns on one core), and a crash ends them all. ``amb run --compose``
+runs the whole rig in one; separate processes stay the default and ``ros2 run amb_ros
+<node>`` keeps working for each. ``AMB_INTRAPROCESS=off`` sends every message through DDS
+(for the measurement of what in-process delivery saves, ``amb bench``).
 """
 
+import os
 import sys
 
+from . import intraprocess
 from .controller import ControllerNode
 from .disturbance import DisturbanceNode
 from .flux_estimator import FluxEstimatorNode
@@ -36,6 +42,8 @@ def main(args=None):
               f'{", ".join(NODES)}', file=sys.stderr)
         return 2
     chosen = [cls for name, cls in NODES.items() if name in names or not names]
+    if os.environ.get('AMB_INTRAPROCESS', 'on') != 'off':
+        intraprocess.enable()
     return run_node(chosen, argv, kernels=True)
 
 

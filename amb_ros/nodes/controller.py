@@ -18,7 +18,7 @@ from std_msgs.msg import String
 
 from .base import AmbNode
 from .lifecycle import run_node
-from .messages import input_qos, LATCHED_QOS, LOOP_QOS, sensor_wire
+from .messages import input_qos, LATCHED_QOS, sensor_wire
 from .parameters import declare_params, declare_rig, declare_structural, stage_changes
 from ..core.bag import topics as T
 from ..core.controller_core import ControllerCore, ControllerParams
@@ -58,10 +58,10 @@ class ControllerNode(AmbNode):
         # controller/state columns of each law's info entries, looked up once
         self.state_columns = {law: [(e, column[f'{law}.{e}']) for e in LAWS[law].STATE]
                               for law in laws_for(model)}
-        self.pub_voltage = self.create_publisher(JointState, 'voltage', LOOP_QOS)
-        self.pub_reference = self.create_publisher(JointState, 'reference', LOOP_QOS)
+        self.pub_voltage = self.create_loop_publisher(JointState, 'voltage')
+        self.pub_reference = self.create_loop_publisher(JointState, 'reference')
         self.pub_law = self.create_publisher(String, 'controller/active_law', LATCHED_QOS)
-        self.pub_state = self.create_publisher(JointState, 'controller/state', LOOP_QOS)
+        self.pub_state = self.create_loop_publisher(JointState, 'controller/state')
         self.pub_shadow = {}
         inputs = input_qos(self.timing)
         self.subscribe_bytes(JointState, 'sensors', self.on_sensors, inputs)
@@ -154,8 +154,8 @@ class ControllerNode(AmbNode):
         for law, values in shadow.items():
             pub = self.pub_shadow.get(law)
             if pub is None:
-                pub = self.pub_shadow[law] = self.create_publisher(
-                    JointState, f'{T.SHADOW_PREFIX}{law}', LOOP_QOS)
+                pub = self.pub_shadow[law] = self.create_loop_publisher(
+                    JointState, f'{T.SHADOW_PREFIX}{law}')
             pub.publish(w[T.VOLTAGE].encode(stamp, values))
         if info['fallback']:
             self.counts['fallbacks'] += 1

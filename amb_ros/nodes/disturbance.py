@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 
 from .base import AmbNode
 from .lifecycle import run_node
-from .messages import input_qos, LOOP_QOS
+from .messages import input_qos
 from .parameters import declare_params, declare_structural, stage_changes
 from ..core.bag import topics as T
 from ..core.disturbances import DisturbanceGenerator, DisturbanceParams
@@ -46,8 +46,8 @@ class DisturbanceNode(AmbNode):
         self.sent_last = None      # the latest stamp published [ns]
         self.gate = window_gate('lockstep', self.period_ns)  # /clock: no other clock
         self.start_ns = None
-        self.pub_wrench = self.create_publisher(WrenchStamped, 'disturbance', LOOP_QOS)
-        self.pub_injection = self.create_publisher(JointState, 'sensor_injection', LOOP_QOS)
+        self.pub_wrench = self.create_loop_publisher(WrenchStamped, 'disturbance')
+        self.pub_injection = self.create_loop_publisher(JointState, 'sensor_injection')
         stage_changes(self, self.generator.prepare, self.generator.commit)
         self.start_diagnostics()
         self.summary = dict(rig=model, rate_hz=rate, timing=self.timing, kind=params.kind,

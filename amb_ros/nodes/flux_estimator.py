@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 
 from .base import AmbNode
 from .lifecycle import run_node
-from .messages import input_qos, INPUT_QOS, LOOP_QOS, sensor_wire
+from .messages import input_qos, INPUT_QOS, sensor_wire
 from .parameters import declare_params, declare_rig, declare_structural, stage_changes
 from ..core.bag import topics as T
 from ..core.estimators import EstimatorParams, FluxEstimator
@@ -57,7 +57,7 @@ class FluxEstimatorNode(AmbNode):
                       T.VOLTAGE: JointWire(T.VOLTAGE, plant.COILS, plant.NAME,
                                            {'effort': (-COMMAND_MAX, COMMAND_MAX)}),
                       T.FLUX: JointWire(T.FLUX, plant.COILS, plant.NAME)}
-        self.pub = self.create_publisher(JointState, 'flux', LOOP_QOS)
+        self.pub = self.create_loop_publisher(JointState, 'flux')
         self.subscribe_bytes(JointState, 'sensors', self.on_sensors, input_qos(self.timing))
         self.voltage_sub = None
         self.follow_method(params.method)

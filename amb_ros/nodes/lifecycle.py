@@ -12,6 +12,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ..core.params import ParameterError
+from . import intraprocess
 from .diagnostics import startup_summary
 from .scheduling import apply_priority
 from .startup_checks import check_overrides, check_params_files, start_error
@@ -171,6 +172,8 @@ def run_node(factory, args=None, kernels=False):
             executor = make_executor()
             for node in nodes:
                 executor.add_node(node)
+            if intraprocess.BUS is not None:  # a container: the turns left over are tasks
+                intraprocess.BUS.attach(executor)
             stop.deferred = True
             while not stop and rclpy.ok() and not any(node.finished for node in nodes):
                 executor.spin_once(timeout_sec=0.05)

@@ -42,7 +42,7 @@ from sensor_msgs.msg import JointState
 
 from .base import AmbNode
 from .lifecycle import run_node
-from .messages import input_qos, LOOP_QOS
+from .messages import input_qos
 from .parameters import declare_params, declare_rig, declare_structural, stage_changes
 from ..core.bag import topics as T
 from ..core.plant_runner import PlantRunner
@@ -126,9 +126,9 @@ class PlantNode(AmbNode):
         self.created = time.monotonic()
         self.began = self.created
         self.reported_missing = self.created
-        self.pub_sensors = self.create_publisher(JointState, 'sensors', LOOP_QOS)
-        self.pub_rotor = self.create_publisher(JointState, 'truth/rotor', LOOP_QOS)
-        self.pub_coils = self.create_publisher(JointState, 'truth/coils', LOOP_QOS)
+        self.pub_sensors = self.create_loop_publisher(JointState, 'sensors')
+        self.pub_rotor = self.create_loop_publisher(JointState, 'truth/rotor')
+        self.pub_coils = self.create_loop_publisher(JointState, 'truth/coils')
         inputs = input_qos(self.timing)
         self.subscribe_bytes(JointState, 'voltage', self.on_voltage, inputs)
         self.subscribe_bytes(WrenchStamped, 'disturbance', self.on_disturbance, inputs)
@@ -145,7 +145,7 @@ class PlantNode(AmbNode):
         if self.timing == 'realtime':
             self.start_timer = self.create_timer(0.01, self.realtime_watch)
         else:
-            self.pub_clock = self.create_publisher(Clock, '/clock', LOOP_QOS)
+            self.pub_clock = self.create_loop_publisher(Clock, '/clock')
             if self.wait_flux:
                 self.subscribe_bytes(JointState, 'flux', self.on_flux, inputs)
             self.create_timer(0.01, self.lockstep_watch)

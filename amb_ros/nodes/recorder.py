@@ -310,8 +310,7 @@ class RecorderNode(AmbNode):
             self.messages[topic] += 1
             self.written += len(data)
 
-        self.subscriptions_by_topic[topic] = self.create_subscription(
-            cls, topic, write, qos, raw=True)
+        self.subscriptions_by_topic[topic] = self.subscribe_bytes(cls, topic, write, qos)
 
     def connect(self, topic):
         """Add the bag connection of ``topic`` with the QoS its publishers offer."""

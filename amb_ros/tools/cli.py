@@ -329,8 +329,8 @@ def build_parser():
                                 'node with one of the rig\'s own full names runs there '
                                 '(another rig); observers and other namespaces are welcome')
             p.add_argument('--compose', action='store_true',
-                           help='run the estimator, controller and disturbance in one process '
-                                '(container, one executor: faster, less isolated)')
+                           help='run the whole rig in one process (container: messages '
+                                'between its nodes skip DDS; faster, one failure domain)')
             p.add_argument('--realtime-priority', type=int, default=0, metavar='P',
                            help='run every node on SCHED_FIFO at priority P (1..99; needs '
                                 'CAP_SYS_NICE or an rtprio limit; default 0: the normal '

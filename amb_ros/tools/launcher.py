@@ -303,9 +303,9 @@ def annotate_bag(bag, scenario, timing, overrides=()):
     meta.write_text(yaml.safe_dump(info))
 
 
-#: The nodes ``--compose`` runs in one ``container`` process (off the plant's process, so the
-#: plant keeps a core; the recorder keeps its own, it writes the bag).
-COMPOSED = ('flux_estimator', 'controller', 'disturbance')
+#: The nodes ``--compose`` runs in one ``container`` process, delivering in process between
+#: them (``nodes.intraprocess``): the whole rig, the recorder included.
+COMPOSED = ('recorder', 'flux_estimator', 'controller', 'disturbance', 'plant')
 
 
 def _compile_kernels():
@@ -446,7 +446,10 @@ def run_network(args):
         finally:
             signal.signal(signal.SIGINT, previous)
     failed = {n: c for n, c in codes.items() if c not in (0, -2, 130)}
-    if not (bag / 'metadata.yaml').exists() or any(n != 'recorder' for n in failed):
+    if failed and len({id(p) for p in processes.values()}) == 1:  # composed: one process
+        failed = {'container': max(failed.values())}
+    if not (bag / 'metadata.yaml').exists() or any(n not in ('recorder', 'container')
+                                                   for n in failed):
         raise ValueError(f'node(s) failed: {failed}; see the logs in {log_dir}')
     data = read_bag(bag)
     sensors = data.joint('sensors')

@@ -1,0 +1,144 @@
+"""
+The rig composed in one process (``container``, in-process delivery) against the split one.
+
+Each test starts real node processes in the session's own domains; waits are bounded, every
+process is ended by its PID.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from amb_ros.core.bag.reader import read_bag
+from amb_ros.core.scenario import Scenario
+from amb_ros.core.simulation import simulate
+from amb_ros.nodes.disturbance import LEAD
+from amb_ros.tools.launcher import COMPOSED
+from rosnet import BASE_DOMAIN, Network, isolate, wait_for
+from test_network import amb_param, LOCKSTEP_BEAM, Probe
+from test_shutdown import alive, children, graph_names, params_of
+
+pytestmark = pytest.mark.network  # every test here starts ROS nodes
+
+isolate()
+
+#: The blended estimator reads the voltage of the sample before: every loop topic is in use.
+EVERY_TOPIC = ['disturbance.start_time:=0.01', 'flux_estimator.method:=blended']
+#: Every sample a reader outside the process may hold (none of them dropped by its queue).
+KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def test_the_composed_lockstep_run_equals_amb_sim_and_a_reader_outside_gets_every_sample(
+        tmp_path):
+    probe = Probe(BASE_DOMAIN + 1)  # a reader in another process, there before the loop
+    outside = []
+    probe.node.create_subscription(JointState, 'sensors', outside.append, KEEP_ALL)
+    try:
+        net = Network(tmp_path, 'beam_pid', EVERY_TOPIC, 'lockstep', duration=0.03, domain=1,
+                      composed=COMPOSED)
+        try:
+            assert net.wait_run(90.0, spin=probe.spin) == 0, net.log('plant')[-3000:]
+        finally:
+            net.close()
+        probe.spin(0.5)  # what DDS still carries to the reader outside
+    finally:
+        probe.close()
+    data = read_bag(net.bag)
+    run = simulate(Scenario.load('beam_pid').override(EVERY_TOPIC), 0.03)
+    sensors = data.joint('sensors')
+    assert np.array_equal(sensors.stamp_ns, run['stamp_ns'])
+    for got, want in ((sensors.position, run['gaps']), (sensors.velocity, run['gap_rates']),
+                      (sensors.effort, run['currents']),
+                      (data.joint('voltage').effort, run['voltage']),
+                      (data.joint('flux').position, run['flux_est'])):
+        assert np.array_equal(got, want)  # bit for bit: the same bytes as over DDS
+    for topic in ('truth/rotor', 'truth/coils', 'flux', 'voltage', 'reference',
+                  'controller/state', 'sensor_injection'):  # one message per sample, each once
+        stamps = data.joint(topic).stamp_ns
+        ahead = LEAD if topic == 'sensor_injection' else 0
+        assert len(stamps) == len(run['stamp_ns']) + ahead, topic
+        assert np.array_equal(stamps[:len(run['stamp_ns'])], run['stamp_ns']), topic
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in outside]
+    assert stamps == list(run['stamp_ns'])  # every sample, once, in order
+    assert np.array_equal([list(m.position) for m in outside], run['gaps'])
+
+
+@pytest.fixture(scope='module')
+def composed(tmp_path_factory):
+    """A composed lockstep rig that runs until stopped, and a probe in another process."""
+    net = Network(tmp_path_factory.mktemp('composed'), 'beam_pid', LOCKSTEP_BEAM, domain=2,
+                  composed=COMPOSED)
+    try:
+        probe = Probe(net.domain)
+        try:
+            yield net, probe
+        finally:
+            probe.close()
+    finally:
+        net.close()
+
+
+def test_amb_param_switches_the_law_of_a_composed_controller(composed):
+    net, probe = composed
+    assert wait_for(lambda: len(probe.voltages) > 200, 60, spin=probe.spin), \
+        net.log('plant')[-3000:]
+    assert probe.laws[-1] == 'pid'
+    out = amb_param(net, 'set', '/controller', 'law', 'fl_flux_sum')
+    assert out.stdout.strip() == 'Set parameter successful', out
+    assert wait_for(lambda: probe.laws[-1] == 'fl_flux_sum', 30, spin=probe.spin)
+    assert amb_param(net, 'get', '/controller', 'law').stdout.strip() == \
+        'String value is: fl_flux_sum'
+    refused = amb_param(net, 'set', '/plant', 'rate_hz', '100.0')
+    assert 'Setting parameter failed' in refused.stdout, refused
+    names = {name for name in probe.node.get_node_names()}
+    assert set(COMPOSED) <= names  # every composed node is its own node in the graph
+
+
+def test_each_composed_node_reports_on_diagnostics(composed):
+    net, probe = composed
+    wanted = {f'/{name}' for name in COMPOSED}
+    assert wait_for(lambda: wanted <= set(probe.diagnostics), 30, spin=probe.spin), \
+        sorted(probe.diagnostics)
+    assert int(probe.diagnostics['/plant']['sample']) > 0
+    assert int(probe.diagnostics['/controller']['samples']) > 0
+
+
+def amb_run_composed(tmp_path, domain):
+    """Start ``amb run --compose`` (realtime, long) in its own session."""
+    return subprocess.Popen(
+        [sys.executable, '-m', 'amb_ros.tools.cli', 'run', 'beam_pid', '--timing', 'realtime',
+         '--duration', '60', '--compose', '--no-plot', '--json', '--bag', str(tmp_path / 'bag'),
+         '--domain', str(domain)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True)
+
+
+def test_a_kill_9_of_the_composed_container_leaves_no_process_and_no_params_file(tmp_path):
+    domain = BASE_DOMAIN + 3
+    process = amb_run_composed(tmp_path, domain)
+    pids = []
+    try:
+        assert wait_for(lambda: len(children(process.pid)) == 1, 150.0), process.poll()
+        pids = children(process.pid)
+        params = params_of(pids[0])
+        assert params.is_file()
+        assert set(COMPOSED) <= graph_names(domain, COMPOSED, 120.0)
+        os.kill(pids[0], signal.SIGKILL)
+        out, err = process.communicate(timeout=60)
+        assert not alive(pids[0])
+        assert not params.exists()
+        assert process.returncode != 0 and 'Traceback' not in err, err[-3000:]
+        assert 'node(s) failed' in err, err[-3000:]
+    finally:
+        for pid in children(process.pid) + pids:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+        if process.poll() is None:
+            process.kill()

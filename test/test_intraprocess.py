@@ -1,0 +1,145 @@
+"""In-process delivery (``nodes.intraprocess``): order, turns, DDS copies taken once; no ROS."""
+
+import pytest
+
+from amb_ros.nodes import intraprocess
+from amb_ros.nodes.intraprocess import Bus, LoopPublisher, Reader
+
+
+class FakePublisher:
+    """What ``LoopPublisher`` uses of an rclpy publisher, with ``matched`` DDS readers."""
+
+    def __init__(self, topic, log, matched=0):
+        self.topic_name = topic
+        self.qos_profile = None
+        self.matched = matched
+        self.log = log
+
+    def publish(self, data):
+        self.log.append(('dds', self.topic_name, data))
+
+    def get_subscription_count(self):
+        return self.matched
+
+
+def reader_on(bus, topic, callback):
+    """Register and return a reader of ``topic`` calling ``callback``."""
+    reader = Reader(callback)
+    bus.add(topic, reader)
+    return reader
+
+
+def test_a_chain_of_answers_runs_in_publish_order_and_never_nests():
+    bus, log, depth = Bus(), [], [0]
+    pubs = {t: LoopPublisher(FakePublisher(t, log), bus)
+            for t in ('/sensors', '/flux', '/voltage')}
+
+    def node(name, answer=None):
+        def callback(data):
+            depth[0] += 1
+            log.append((name, depth[0], data))
+            if answer is not None:
+                pubs[answer].publish(data + b'>' + name.encode())
+            depth[0] -= 1
+        return callback
+
+    reader_on(bus, '/sensors', node('estimator', '/flux'))
+    reader_on(bus, '/sensors', node('recorder'))
+    reader_on(bus, '/flux', node('controller', '/voltage'))
+    reader_on(bus, '/voltage', node('plant'))
+    pubs['/sensors'].publish(b's0')
+    assert log == [('estimator', 1, b's0'), ('recorder', 1, b's0'),
+                   ('controller', 1, b's0>estimator'), ('plant', 1, b's0>estimator>controller')]
+    assert not bus.queue and not bus.running
+
+
+def test_a_loop_that_never_ends_gives_the_executor_its_turns(monkeypatch):
+    monkeypatch.setattr(intraprocess, 'TURN_S', -1.0)  # a turn ends after one delivery
+    bus, log, scheduled = Bus(), [], []
+    bus.schedule = scheduled.append
+    pub = LoopPublisher(FakePublisher('/clock', log), bus)
+    received = []
+
+    def plant(data):  # a lockstep loop: each answer asks for the next sample
+        received.append(data)
+        if data < 5:
+            pub.publish(data + 1)
+
+    reader_on(bus, '/clock', plant)
+    pub.publish(0)
+    assert received == [0] and scheduled == [bus.turn]  # one task, not one per item
+    while scheduled:
+        scheduled.pop()()
+    assert received == [0, 1, 2, 3, 4, 5]
+    assert not log  # no reader outside the process: nothing went to DDS
+
+
+def test_dds_gets_the_message_first_when_a_reader_outside_matched_and_its_copy_is_taken_once():
+    bus, log = Bus(), []
+    dds = FakePublisher('/sensors', log, matched=3)  # two readers here, one outside
+    pub = LoopPublisher(dds, bus)
+    readers = [reader_on(bus, '/sensors', lambda data, n=n: log.append((n, data)))
+               for n in ('controller', 'recorder')]
+    pub.publish(b'k1')
+    assert log == [('dds', '/sensors', b'k1'), ('controller', b'k1'), ('recorder', b'k1')]
+    for reader in readers:  # the DDS copy of the direct delivery
+        reader.from_dds(b'k1')
+    assert len(log) == 3 and [r.dropped for r in readers] == [1, 1]
+    readers[0].from_dds(b'k1')  # the same bytes from outside (a resend): taken
+    readers[0].from_dds(b'k2')  # a message from outside the process: taken
+    assert log[3:] == [('controller', b'k1'), ('controller', b'k2')]
+
+
+def test_no_reader_outside_means_no_dds_message_and_no_token():
+    bus, log = Bus(), []
+    pub = LoopPublisher(FakePublisher('/flux', log, matched=1), bus)
+    reader = reader_on(bus, '/flux', lambda data: log.append(('controller', data)))
+    pub.publish(b'f')
+    assert log == [('controller', b'f')] and not reader.tokens
+
+
+def test_a_publisher_without_readers_here_goes_through_dds_only():
+    bus, log = Bus(), []
+    LoopPublisher(FakePublisher('/voltage', log, matched=1), bus).publish(b'v')
+    assert log == [('dds', '/voltage', b'v')] and not bus.queue
+
+
+def test_tokens_of_copies_that_never_come_are_bounded():
+    bus = Bus()
+    pub = LoopPublisher(FakePublisher('/sensors', [], matched=2), bus)
+    reader = reader_on(bus, '/sensors', lambda data: None)
+    for k in range(3 * intraprocess.TOKENS):
+        pub.publish(k.to_bytes(4, 'little'))
+    assert len(reader.tokens) == intraprocess.TOKENS
+
+
+def test_a_callback_that_raises_leaves_the_bus_idle_and_the_rest_for_a_later_turn():
+    bus, got, scheduled = Bus(), [], []
+    bus.schedule = scheduled.append
+    pub = LoopPublisher(FakePublisher('/sensors', [], matched=0), bus)
+
+    def broken(data):
+        raise RuntimeError('law failed')
+
+    reader_on(bus, '/sensors', broken)
+    reader_on(bus, '/sensors', got.append)
+    with pytest.raises(RuntimeError):
+        pub.publish(b'x')
+    assert not bus.running and scheduled == [bus.turn]
+    scheduled.pop()()
+    assert got == [b'x']
+
+
+def test_a_reader_removed_during_a_turn_gets_nothing_more():
+    bus, got = Bus(), []
+    pub = LoopPublisher(FakePublisher('/voltage', [], matched=0), bus)
+    late = Reader(lambda data: got.append(('late', data)))
+
+    def first(data):
+        got.append(('first', data))
+        bus.remove('/voltage', late)
+
+    reader_on(bus, '/voltage', first)
+    bus.add('/voltage', late)
+    pub.publish(b'v')
+    assert got == [('first', b'v')] and bus.readers_of('/voltage') == pub.readers
