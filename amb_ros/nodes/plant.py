@@ -1,8 +1,12 @@
 """
 ``plant`` node: integrates the selected rig and closes the loop at a fixed rate.
 
-realtime: a wall timer steps the plant at ``rate_hz`` holding the latest voltage; a voltage
-that does not answer the sample just published is a stale step. lockstep: the plant publishes
+realtime: the plant steps on absolute deadlines of the monotonic clock at ``rate_hz``
+(``pacing.Deadlines``; a timer only wakes it) holding the latest voltage; a voltage that does
+not answer the sample just published is a stale step. A step taken after the next deadline
+had passed is late (``deadline_misses``): the rig is integrated over the periods it passed in
+that one step and the samples between are never published (``skipped_samples``), so a late
+plant sends no burst. lockstep: the plant publishes
 ``/clock`` for sample k, waits for the disturbance of k (when ``wait_for_disturbance``),
 publishes the sensors of k, waits for the voltage stamped k (with ``wait_for_flux`` also for
 the flux estimate of k, so that no node of the loop can fall behind it) and then integrates to
@@ -43,6 +47,7 @@ from sensor_msgs.msg import JointState
 from .base import AmbNode
 from .lifecycle import run_node
 from .messages import input_qos
+from .pacing import Deadlines
 from .parameters import declare_params, declare_rig, declare_structural, stage_changes
 from ..core.bag import topics as T
 from ..core.plant_runner import PlantRunner
@@ -59,7 +64,8 @@ class PlantNode(AmbNode):
     """The rig simulator node."""
 
     def __init__(self):
-        super().__init__('plant', ('stale', 'deadline_misses', 'touchdowns', 'saturated',
+        super().__init__('plant', ('stale', 'deadline_misses', 'skipped_samples',
+                                   'touchdowns', 'saturated',
                                    'watchdog_trips', 'stamp_ahead', 'stamp_backwards',
                                    'rescued_steps', 'inputs_expired'))
         model, rate, self.timing = declare_structural(self, clock_source=True)
@@ -417,28 +423,33 @@ class PlantNode(AmbNode):
         self.stop_watching_recorder()
         self.state = 'running'
         self.start_ns = self.get_clock().now().nanoseconds
-        self.last_tick = time.monotonic()
         self.last_valid = time.monotonic()
+        self.deadlines = Deadlines(self.runner.period_ns, time.monotonic_ns())
         self.publish_sample()
         self.get_logger().info(f'first sample stamped {self.start_ns} ns')
         self.create_timer(self.runner.dt, self.tick_realtime)
 
     def tick_realtime(self):
+        periods = self.deadlines.due(time.monotonic_ns())
+        if not periods:
+            return  # woken before the deadline (timer jitter)
+        self.counts['deadline_misses'] = self.deadlines.late
+        self.counts['skipped_samples'] = self.deadlines.skipped
         now = time.monotonic()
-        if now - self.last_tick > 1.5 * self.runner.dt:  # a period was skipped
-            self.counts['deadline_misses'] += 1
-        self.last_tick = now
         command = self.voltage
         if self.voltage_stamp != self.sample_stamp():
             self.counts['stale'] += 1
-        if time.monotonic() - self.last_valid > self.runner.options.watchdog_ms * 1e-3:
+        if now - self.last_valid > self.runner.options.watchdog_ms * 1e-3:
             if not self.tripped:
                 self.tripped = True
                 self.counts['watchdog_trips'] += 1
                 self.get_logger().warn('no valid voltage: watchdog de-energizes the coils')
             command = None
         self.hold_inputs(now)
-        self.advance(command)
+        for _ in range(periods):  # late: the rig went on meanwhile, on the held command
+            self.advance(command)
+            if self.run_over:
+                break
         self.publish_sample()
 
     # -- lockstep --------------------------------------------------------------------------

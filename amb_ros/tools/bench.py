@@ -12,10 +12,11 @@ deserializer; a 10 s, 10 kHz bag against reading its bytes and the former record
 ``bench_command.bench_read``), ``network`` (lockstep steps/s of the node network against its
 transport floor (``transport_floor``: the same processes, topics and QoS doing no work) and a
 bare rclpy chain of three processes over the loop's critical path, measured back to back, for
-the default transports, shared memory only, UDP only, best effort, composed, and on
-SCHED_FIFO where the machine permits it; CPU microseconds per sample of every node beside the
-floor's; realtime achieved rate, stale fraction and latency at 500 Hz, 1 kHz, 2 kHz beside
-the floor's),
+the default transports, shared memory only, UDP only, best effort, and on SCHED_FIFO where
+the machine permits it; CPU microseconds per sample of every node beside the floor's; the
+rig composed in one process against the split network, in lockstep and in realtime at 1, 2
+and 5 kHz, ``bench_compose``; realtime achieved rate, stale fraction and latency at 500 Hz,
+1 kHz, 2 kHz beside the floor's),
 ``levitate`` (the realtime scenario ``beam_pid_1khz`` for 60 s: rate, stale fraction, margin to
 the backup stops), ``soak`` (the network in realtime for 10 minutes, 1 with ``--quick``,
 ``AMB_SOAK_MINUTES`` to choose: the resident memory slope of every node, from
@@ -26,7 +27,6 @@ the same points in one plain loop, ``bench_sweep``).
 
 import contextlib
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -43,6 +43,8 @@ from ..core.plant_runner import advance
 from ..core.plants import PLANTS, make_plant
 from ..core.scenario import Scenario
 from ..core.simulation import Loop, simulate
+from . import bench_compose
+from .bench_compose import plant_wall
 
 PAPER = ['baloh_beam_sum_sine', 'baloh_beam_product_sine', 'queiroz_disk_backstepping',
          'mouille_shaft_inversion', 'mouille_shaft_ideal_actuator', 'tsiotras_zero_bias_clf',
@@ -293,7 +295,9 @@ def _environ(**values):
                 os.environ[name] = value
 
 
-LOCKSTEP_RATE = re.compile(r'lockstep: (\d+) samples in ([0-9.]+) s of wall time')
+def steps_of(scenario, duration):
+    """Samples of a run of ``duration`` [s] of rig time."""
+    return int(round(duration * scenario.rate_hz()))
 
 
 def _network_run(name, timing, duration, overrides, env, compose=False, priority=0):
@@ -332,8 +336,8 @@ def _network_run(name, timing, duration, overrides, env, compose=False, priority
         timing_stats = loop_timing(sensors.stamp_ns, sensors.bag_ns, voltage.stamp_ns,
                                    voltage.bag_ns)
         if timing == 'lockstep':
-            found = LOCKSTEP_RATE.search((Path(logs) / 'plant.log').read_text())
-            rate = int(found[1]) / float(found[2]) if found else None
+            wall = plant_wall(logs)
+            rate = steps_of(scenario, duration) / wall if wall else None
         else:
             rate = (len(sensors) - 1) / ((sensors.bag_ns[-1] - sensors.bag_ns[0]) * 1e-9)
         return rate, timing_stats, data
@@ -369,9 +373,7 @@ VARIANTS = {
     'Fast DDS\'s own (--transport fastdds)': ({}, False, 0, 'fastdds'),
     'shared memory only (--transport shm)': ({}, False, 0, 'shm'),
     'best effort': ({'AMB_LOOP_RELIABILITY': 'best_effort'}, False, 0, 'udp'),
-    'composed (--compose)': ({}, True, 0, 'udp'),
     'SCHED_FIFO 50 (--realtime-priority 50)': ({}, False, 50, 'udp'),
-    'composed + SCHED_FIFO 50': ({}, True, 50, 'udp'),
 }
 FIFO = 50  # the realtime priority measured
 
@@ -439,6 +441,9 @@ def bench_network(quick):
         _cpu_table(f'{tag}: network', per_node)
         if floor:
             _cpu_table(f'{tag}: floor', floor['cpu_us'])
+    bench_compose.bench_lockstep(quick, domain, _environ)
+    tags = [('normal', 0)] + ([(f'FIFO {FIFO}', FIFO)] if fifo else [])
+    bench_compose.bench_realtime(quick, env, _network_run, tags)
     print('\n## network realtime (beam_pid_1khz at each rate, 5 s from the first sample; floor: '
           'the same topology, no work)')
     for priority in (0, FIFO) if fifo else (0,):
