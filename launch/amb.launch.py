@@ -8,7 +8,8 @@ recorder's folder; default ``runs/<scenario>_<timing>``), ``namespace`` (``rig1`
 as ``/rig1/<node>`` on its own ``/rig1/clock``, beside other rigs on one domain) and
 ``transport`` (``udp``, the default: UDP over loopback by a Fast DDS profile, so a node
 restarted after a crash gets the next sample; ``fastdds``: rmw_fastrtps's own choice;
-``shm``: shared memory only).
+``shm``: shared memory only) and ``compose`` (``true``: the whole rig in one ``container``
+process, its nodes delivering to each other in process, as ``amb run --compose``).
 
 The nodes, their parameters (the plant's lockstep protocol and ``run_steps``, the recorder's
 bag, sample count and ``use_sim_time``) and their start order come from the same plan as
@@ -50,21 +51,27 @@ def _nodes(context):
     plan = run_plan(scenario, timing, duration, bag)
     params = str(plan.write('amb_launch_'))
     env = transport_env(LaunchConfiguration('transport').perform(context))
-    nodes = {node: Node(package='amb_ros', executable=node, name=node, namespace=namespace,
-                        remappings=plan.remappings(), output='screen', additional_env=env,
-                        parameters=[params])
-             for node in plan.start_order}
+    common = dict(package='amb_ros', namespace=namespace, remappings=plan.remappings(),
+                  output='screen', additional_env=env, parameters=[params])
+    if LaunchConfiguration('compose').perform(context) == 'true':
+        # no name: a launch name would rename every node of the process
+        container = Node(executable='container', arguments=list(plan.start_order), **common)
+        nodes = dict.fromkeys(plan.start_order, container)
+        actions = [container]
+    else:
+        nodes = {node: Node(executable=node, name=node, **common) for node in plan.start_order}
+        actions = list(nodes.values())
     # lockstep: the recorder ends the run once it has every sample; realtime: the plant does
     # after run_steps samples (with a duration)
     last = 'recorder' if timing == 'lockstep' else 'plant'
     ended = RegisterEventHandler(OnProcessExit(
         target_action=nodes[last],
         on_exit=[EmitEvent(event=Shutdown(reason=f'the {last} ended the run'))]))
-    return [*nodes.values(), ended]
+    return [*actions, ended]
 
 
 def generate_launch_description():
-    """Declare the scenario, timing, duration, bag, namespace and transport; plan the nodes."""
+    """Declare scenario, timing, duration, bag, namespace, transport, compose; plan the nodes."""
     return LaunchDescription([
         DeclareLaunchArgument('scenario', default_value='baloh_beam_product_sine'),
         DeclareLaunchArgument('timing', default_value='',
@@ -77,5 +84,7 @@ def generate_launch_description():
                               description='namespace of the rig (empty: the root)'),
         DeclareLaunchArgument('transport', default_value=DEFAULT_TRANSPORT,
                               description='udp, fastdds (shared memory + UDP) or shm'),
+        DeclareLaunchArgument('compose', default_value='false',
+                              description='true: the whole rig in one container process'),
         OpaqueFunction(function=_nodes),
     ])

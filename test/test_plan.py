@@ -118,7 +118,8 @@ def test_the_launch_file_starts_the_planned_nodes_with_the_planned_parameters(
     spec.loader.exec_module(module)
     description = module.generate_launch_description()
     arguments = {a.args[0]: a.kwargs['default_value'] for a in description.args[0][:-1]}
-    assert set(arguments) == {'scenario', 'timing', 'duration', 'bag', 'namespace', 'transport'}
+    assert set(arguments) == {'scenario', 'timing', 'duration', 'bag', 'namespace', 'transport',
+                              'compose'}
     context = dict(arguments, scenario='beam_pid', timing=timing, duration='0.05',
                    bag=str(tmp_path / 'bag'), namespace='rig1')
     actions = description.args[0][-1].kwargs['function'](context)
@@ -138,3 +139,10 @@ def test_the_launch_file_starts_the_planned_nodes_with_the_planned_parameters(
         assert node.kwargs['parameters'] == [str(params)]
     handler = ended.args[0]
     assert handler.kwargs['target_action'] is nodes[list(START_ORDER).index(last)]
+    composed = description.args[0][-1].kwargs['function'](dict(context, compose='true'))
+    container, ended = composed
+    assert container.kwargs['executable'] == 'container' and 'name' not in container.kwargs
+    assert container.kwargs['arguments'] == list(START_ORDER)
+    assert container.kwargs['namespace'] == 'rig1'
+    assert ended.args[0].kwargs['target_action'] is container
+    Path(container.kwargs['parameters'][0]).unlink()

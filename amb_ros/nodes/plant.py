@@ -41,6 +41,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock as RosClock, ClockType
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -427,7 +428,8 @@ class PlantNode(AmbNode):
         self.deadlines = Deadlines(self.runner.period_ns, time.monotonic_ns())
         self.publish_sample()
         self.get_logger().info(f'first sample stamped {self.start_ns} ns')
-        self.create_timer(self.runner.dt, self.tick_realtime)
+        self.create_timer(self.runner.dt, self.tick_realtime,  # the deadlines' clock
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
     def tick_realtime(self):
         periods = self.deadlines.due(time.monotonic_ns())
