@@ -2,7 +2,8 @@
 ``container``: several amb_ros nodes in one process, on one executor (composition).
 
 ``container flux_estimator controller --ros-args --params-file <scenario>.yaml`` runs the named
-nodes as a ROS 2 component container would: each keeps its name, namespace, parameters (the
+nodes (any of the rig's five and the ``player``; the rig's five when none is named) as a ROS 2
+component container would: each keeps its name, namespace, parameters (the
 params file's section for its name) and topics; they share one process, one DDS participant
 and one executor, and their loop messages to each other are delivered in process
 (``intraprocess``): the publisher calls the subscriber's callback with the serialized bytes,
@@ -23,12 +24,15 @@ from .disturbance import DisturbanceNode
 from .flux_estimator import FluxEstimatorNode
 from .lifecycle import run_node
 from .plant import PlantNode
+from .player import PlayerNode
 from .recorder import RecorderNode
 
-#: The nodes a container can hold, in the order they are built (the plant last: its peers are
-#: then in the graph) and closed in reverse (the plant first, the recorder last).
+#: The nodes a container can hold, in the order they are built (the plant and a player last:
+#: their peers are then in the graph) and closed in reverse (the recorder last). Named none,
+#: it holds the rig (every node but the player).
 NODES = {'recorder': RecorderNode, 'flux_estimator': FluxEstimatorNode,
-         'controller': ControllerNode, 'disturbance': DisturbanceNode, 'plant': PlantNode}
+         'controller': ControllerNode, 'disturbance': DisturbanceNode, 'plant': PlantNode,
+         'player': PlayerNode}
 
 
 def main(args=None):
@@ -41,7 +45,8 @@ def main(args=None):
         print(f'container: error: unknown node(s) {", ".join(unknown)}; valid: '
               f'{", ".join(NODES)}', file=sys.stderr)
         return 2
-    chosen = [cls for name, cls in NODES.items() if name in names or not names]
+    chosen = [cls for name, cls in NODES.items()
+              if name in names or (not names and name != 'player')]
     if os.environ.get('AMB_INTRAPROCESS', 'on') != 'off':
         intraprocess.enable()
     return run_node(chosen, argv, kernels=True)

@@ -38,6 +38,7 @@ from .recorder import installed
 from ..core.bag import topics as T
 from ..core.bag.reader import BagError
 from ..core.params import Params, ParameterError, param
+from ..core.wire import ClockWire
 
 
 @dataclass(frozen=True)
@@ -152,9 +153,9 @@ class PlayerNode(AmbNode):
             default = LATCHED_QOS if law else LOOP_QOS
             offers = getattr(c.ext, 'offered_qos_profiles', None) or []
             if c.topic not in self.pubs:
-                self.pubs[c.topic] = self.create_publisher(classes[c.topic], c.topic,
-                                                           replay_qos(offers, default))
-        self.pub_clock = self.create_publisher(Clock, '/clock', LOOP_QOS) if self.clock else None
+                self.pubs[c.topic] = self.create_loop_publisher(
+                    classes[c.topic], c.topic, replay_qos(offers, default))
+        self.pub_clock = self.create_loop_publisher(Clock, '/clock') if self.clock else None
         self.index = 0
         self.origin = None
         self.finished = not self.messages
@@ -194,9 +195,7 @@ class PlayerNode(AmbNode):
             if time.monotonic_ns() < due:
                 return
             if self.pub_clock is not None:
-                msg = Clock()
-                msg.clock.sec, msg.clock.nanosec = stamp // 10**9, stamp % 10**9
-                self.pub_clock.publish(msg)
+                self.pub_clock.publish(ClockWire.encode(stamp))
             self.pubs[topic].publish(data)
             self.index += 1
         if self.loop:
