@@ -92,3 +92,22 @@ def test_achieved_rate_is_the_receive_rate_over_the_set_rate_of_a_realtime_bag()
     lockstep = SimpleNamespace(custom={'timing': 'lockstep', 'rate_hz': 1000.0})
     assert achieved_rate_fraction(lockstep, sensors, missing) is None
     assert 'realtime runs only' in missing['achieved_rate_fraction']
+
+
+def test_recorder_dropped_is_read_from_the_recorders_last_status_in_the_bag():
+    import json
+    from types import SimpleNamespace
+    from amb_ros.core.metrics import recorder_dropped
+
+    def status(node, dropped):
+        return json.dumps([{'name': 'recorder: loop', 'level': 0, 'message': 'recording',
+                            'values': {'node': node, 'dropped': str(dropped)}}])
+
+    data = SimpleNamespace(strings={'/diagnostics': [
+        (1, status('/rig1/recorder', 0)), (2, status('/rig1/recorder', 7)),
+        (3, json.dumps([{'name': 'plant: loop', 'level': 0, 'message': 'ok',
+                         'values': {'node': '/rig1/plant'}}]))]})
+    missing = {}
+    assert recorder_dropped(data, missing) == 7 and not missing
+    assert recorder_dropped(SimpleNamespace(strings={}), missing) is None
+    assert 'no status of the recorder' in missing['recorder_dropped']

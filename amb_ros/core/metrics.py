@@ -5,6 +5,8 @@ Each metric is a small function over arrays so it can be checked on synthetic si
 known answer; ``analyze`` assembles them for one bag.
 """
 
+import json
+
 import numpy as np
 
 from .bag import topics as T
@@ -38,6 +40,8 @@ METRICS = {
     'stale_fraction': ('', 'stale_steps over the samples'),
     'loop_latency_us_p50': ('us', 'median bag time from sensors k to voltage k'),
     'loop_latency_us_p99': ('us', '99th percentile of the same'),
+    'recorder_dropped': ('', 'messages DDS lost before the recorder took them (its last '
+                         'status in the bag; None without one)'),
     'achieved_rate_fraction': ('', 'realtime: sensor samples over the wall time from the first '
                                'to the last (bag receive times), over the set rate'),
     'shadow_rms_difference': ('V', 'per shadow law: rms of its command minus the applied one'),
@@ -230,6 +234,21 @@ def achieved_rate_fraction(data, sensors, missing):
     return (len(sensors) - 1) / span / float(rate) if span > 0 else None
 
 
+def recorder_dropped(data, missing):
+    """
+    Messages DDS lost before the recorder took them: ``dropped`` of its last status in the bag.
+
+    None (the reason in ``missing``) when the bag holds no status of a recorder.
+    """
+    for _, text in reversed(data.strings.get('/diagnostics', [])):
+        for status in json.loads(text):
+            values = status['values']
+            if values.get('node', '').endswith('/recorder') and 'dropped' in values:
+                return int(values['dropped'])
+    missing['recorder_dropped'] = 'no status of the recorder in the bag\'s /diagnostics'
+    return None
+
+
 def topic_rates(data):
     """Mean message rate of every JointState topic from its stamps [Hz]."""
     rates = {}
@@ -391,6 +410,7 @@ def analyze(data, model=None, rig=None):
             'no voltage topic' if voltage is None or not len(voltage)
             else 'no supply limit (v_max) in the bag\'s custom data')
     out['achieved_rate_fraction'] = achieved_rate_fraction(data, sensors, missing)
+    out['recorder_dropped'] = recorder_dropped(data, missing)
     if voltage is not None and len(voltage):
         out.update(loop_timing(sensors.stamp_ns, sensors.bag_ns, voltage.stamp_ns,
                                voltage.bag_ns))

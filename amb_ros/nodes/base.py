@@ -133,19 +133,21 @@ class AmbNode(Node):
         """Return ``(level, message, values)`` for ``/diagnostics`` (0 ok, 1 warn, 2 error)."""
         return 0, 'ok', dict(self.counts)
 
-    def subscribe_bytes(self, msg_type, topic, callback, qos):
+    def subscribe_bytes(self, msg_type, topic, callback, qos, **options):
         """
         Subscribe to ``topic`` taking the serialized message (``bytes``), no object built.
 
         In a process that delivers in process, ``callback`` is also the topic's in-process
         reader: the loop publishers of the process call it directly, and their DDS copies
         (sent when a reader outside the process matched) are dropped (``intraprocess``).
+        ``options`` go to ``create_subscription`` (``event_callbacks``).
         """
         bus = intraprocess.BUS
         if bus is None:
-            return self.create_subscription(msg_type, topic, callback, qos, raw=True)
+            return self.create_subscription(msg_type, topic, callback, qos, raw=True, **options)
         reader = intraprocess.Reader(callback)
-        subscription = self.create_subscription(msg_type, topic, reader.from_dds, qos, raw=True)
+        subscription = self.create_subscription(msg_type, topic, reader.from_dds, qos, raw=True,
+                                                **options)
         bus.add(subscription.topic_name, reader)
         self.in_process[subscription] = reader
         return subscription

@@ -46,6 +46,12 @@ over (its last sensor sample in, or the plant gone) and no new sample arrives fo
 bag and exits 1: a sample that DDS could not deliver (a killed writer's) is reported, not lost
 silently. ``/diagnostics`` shows the counts meanwhile.
 
+Losses. A message DDS could not hand over (the subscription's queue overflowed, the writer's
+history no longer held it) is a ``message_lost`` event: counted per topic, shown on
+``/diagnostics`` (``dropped``), and from the bag in the metrics (``recorder_dropped``). In a
+container the recorder takes the loop topics of its own process in process (``intraprocess``):
+every message, written as it is published.
+
 Split. ``max_bag_size`` (message bytes per file) and ``max_bag_duration`` (bag time per file)
 split the recording, as rosbag2 does, into one bag folder with several storage files
 ``<path>/<name>_0.mcap``, ``<name>_1.mcap``, ... and one metadata.yaml listing them all.
@@ -58,6 +64,7 @@ from dataclasses import dataclass
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
@@ -211,6 +218,7 @@ class RecorderNode(AmbNode):
         self.types, self.qos, self.stamped, self.last = {}, {}, {}, {}
         self.connections = {}
         self.messages = {}       # per topic: messages written
+        self.dropped = {}        # per topic: messages DDS lost before they were taken
         self.subscriptions_by_topic = {}
         self.skipped = set()     # topics whose type is not installed here
         self.law_topic = self.resolve_topic_name(T.ACTIVE_LAW)
@@ -310,7 +318,28 @@ class RecorderNode(AmbNode):
             self.messages[topic] += 1
             self.written += len(data)
 
-        self.subscriptions_by_topic[topic] = self.subscribe_bytes(cls, topic, write, qos)
+        self.subscriptions_by_topic[topic] = self.subscribe_counting_losses(cls, topic, write,
+                                                                            qos)
+
+    def subscribe_counting_losses(self, cls, topic, write, qos):
+        """
+        Subscribe to ``topic``; count what DDS lost before the recorder took it (``dropped``).
+
+        A sample the subscription's queue or the writer could no longer hand over is a
+        ``message_lost`` event of the middleware; its count goes to ``/diagnostics``
+        (``dropped``) and from the bag into the metrics (``recorder_dropped``). Where the
+        middleware has no such event, the topic is recorded without the count.
+        """
+        def lost(info):
+            self.dropped[topic] = int(info.total_count)
+
+        self.dropped[topic] = 0
+        events = SubscriptionEventCallbacks(message_lost=lost)
+        try:
+            return self.subscribe_bytes(cls, topic, write, qos, event_callbacks=events)
+        except UnsupportedEventTypeError:
+            self.dropped.pop(topic)
+            return self.subscribe_bytes(cls, topic, write, qos)
 
     def connect(self, topic):
         """Add the bag connection of ``topic`` with the QoS its publishers offer."""
@@ -413,6 +442,7 @@ class RecorderNode(AmbNode):
     def status(self):
         total = sum(self.messages.values())
         values = {'path': self.path, 'messages': total, 'topics': len(self.types),
+                  'dropped': sum(self.dropped.values()),
                   'writers_unmatched': ','.join(self.writers_unmatched()) or 'none'}
         level, message = 0, 'recording'
         if self.tracker is not None:
