@@ -1,4 +1,4 @@
-"""The realtime plant's deadlines (``nodes.pacing``): on time, early, late; no ROS."""
+"""The realtime plant's clock (``nodes.pacing``) and its latency window; no graph."""
 
 import pytest
 
@@ -52,3 +52,13 @@ def test_the_steps_over_any_wake_ups_integrate_exactly_the_deadlines_passed(peri
         integrated += clock.due(t)
     assert integrated == clock.next_ns // period_ns - 1  # every deadline up to now, once
     assert clock.skipped == integrated - clock.steps
+
+
+def test_the_latency_window_keeps_the_newest_and_gives_percentiles_in_us():
+    from amb_ros.nodes.diagnostics import LatencyWindow
+    window = LatencyWindow(size=100)
+    assert window.percentiles(50, 99) == [None, None]
+    for ns in range(1000, 201_000, 1000):  # 1 .. 200 us; only the last 100 are kept
+        window.add(ns)
+    p50, p99 = window.percentiles(50, 99)
+    assert p50 == pytest.approx(150.5) and p99 == pytest.approx(199.0, abs=0.1)

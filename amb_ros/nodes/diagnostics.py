@@ -8,7 +8,9 @@ the node's clock (the rig's time on sim time, so a bag lines it up with the samp
 """
 
 import time
+from collections import deque
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 
@@ -77,6 +79,32 @@ class RateMeter:
         rate = self.count / max(now - self.since, 1e-9)
         self.count, self.since = 0, now
         return rate
+
+
+class LatencyWindow:
+    """
+    The latest loop latencies and their percentiles [us].
+
+    Parameters
+    ----------
+    size : int
+        Latencies kept (the newest).
+
+    """
+
+    def __init__(self, size=10000):
+        self.values = deque(maxlen=int(size))
+
+    def add(self, ns):
+        """Keep one latency [ns]."""
+        self.values.append(ns)
+
+    def percentiles(self, *q):
+        """Return the ``q``-th percentiles of the kept latencies [us] (None each when empty)."""
+        if not self.values:
+            return [None] * len(q)
+        found = np.percentile(np.fromiter(self.values, float, len(self.values)), q) * 1e-3
+        return [round(float(v), 1) for v in found]
 
 
 def startup_summary(node, **fields):

@@ -31,6 +31,7 @@ class Deadlines:
 
     def __init__(self, period_ns, start_ns):
         self.period_ns = int(period_ns)
+        self.start_ns = int(start_ns)
         self.next_ns = int(start_ns) + self.period_ns   # the next deadline
         self.early_ns = int(EARLY * self.period_ns)
         self.most = max(1, int(CATCH_UP_S * 1e9) // self.period_ns)

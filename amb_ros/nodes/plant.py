@@ -46,6 +46,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .base import AmbNode
+from .diagnostics import LatencyWindow
 from .lifecycle import run_node
 from .messages import input_qos
 from .pacing import Deadlines
@@ -94,6 +95,7 @@ class PlantNode(AmbNode):
         self.voltage_bound = self.declare_parameter('voltage_bound', 1e4, ParameterDescriptor(
             description='largest physical |voltage| (or |force|) accepted [V or N]')).value
         self.rescued_seen = 0     # rescued_steps at the last diagnostics
+        self.latency = LatencyWindow()  # realtime: sample stamp -> arrival of its voltage
         plant, frame = self.plant, self.plant.NAME
         bound = injection_bound()
         self.wires = {
@@ -165,6 +167,8 @@ class PlantNode(AmbNode):
         stamp, (v,) = taken
         if not self.stamp_ok('voltage', stamp, self.voltage_stamp, self.sample_stamp()):
             return
+        if self.timing == 'realtime' and stamp == self.sample_stamp() != self.voltage_stamp:
+            self.latency.add(time.time_ns() - stamp)  # the answer to the sample sent last
         self.voltage, self.voltage_stamp = v, stamp
         self.last_valid = time.monotonic()
         if self.tripped:
@@ -536,10 +540,29 @@ class PlantNode(AmbNode):
         self.lockstep_clock()
 
     # -- health ----------------------------------------------------------------------------
+    def realtime_figures(self):
+        """
+        Stale fraction, achieved rate and loop latency of the run so far (``/diagnostics``).
+
+        ``stale_fraction``: stale steps over the steps; ``achieved_rate_fraction``: samples
+        published per second of wall time since the first, over ``rate_hz``;
+        ``loop_latency_us_p50``/``p99``: from a sample's stamp to the arrival of the voltage
+        that answers it, over the last 10000 answers.
+        """
+        steps = max(self.deadlines.steps, 1)
+        wall = (time.monotonic_ns() - self.deadlines.start_ns) * 1e-9
+        p50, p99 = self.latency.percentiles(50, 99)
+        return {'stale_fraction': round(self.counts['stale'] / steps, 6),
+                'achieved_rate_fraction': round(self.deadlines.steps * self.runner.dt
+                                                / max(wall, 1e-9), 6),
+                'loop_latency_us_p50': p50, 'loop_latency_us_p99': p99}
+
     def status(self):
         values = dict(self.counts, loop_rate_hz=round(self.rate.rate(), 1), timing=self.timing,
                       sample=self.runner.k, state=self.state, watchdog=self.tripped,
                       touchdown_now=self.runner.touchdown)
+        if self.timing == 'realtime' and self.state == 'running':
+            values.update(self.realtime_figures())
         level, message = 0, 'ok'
         if self.tripped or self.runner.touchdown:
             level, message = 1, 'watchdog tripped' if self.tripped else 'touchdown'
