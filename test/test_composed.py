@@ -73,7 +73,7 @@ def test_the_composed_lockstep_run_equals_amb_sim_and_a_reader_outside_gets_ever
 
 @pytest.fixture(scope='module')
 def composed(tmp_path_factory):
-    """A composed lockstep rig that runs until stopped, and a probe in another process."""
+    """Start a composed lockstep rig that runs until stopped, and a probe in another process."""
     net = Network(tmp_path_factory.mktemp('composed'), 'beam_pid', LOCKSTEP_BEAM, domain=2,
                   composed=COMPOSED)
     try:

@@ -296,7 +296,7 @@ def _environ(**values):
 
 
 def steps_of(scenario, duration):
-    """Samples of a run of ``duration`` [s] of rig time."""
+    """Return the samples of a run of ``duration`` [s] of rig time."""
     return int(round(duration * scenario.rate_hz()))
 
 

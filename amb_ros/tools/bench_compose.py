@@ -88,7 +88,7 @@ def sim_wall(name, seconds):
 
 
 def rate_of(lengths, walls, rate_hz):
-    """Samples per wall second from the two runs (None if either wall is missing)."""
+    """Return the samples per wall second of the two runs (None if either wall is missing)."""
     (short, long), (w_short, w_long) = lengths, walls
     if w_short is None or w_long is None or w_long <= w_short:
         return None
