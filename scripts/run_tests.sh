@@ -8,5 +8,5 @@ cd "$root"
 "$venv/bin/ament_pep257" amb_ros test setup.py launch > /dev/null || "$venv/bin/ament_pep257" amb_ros test setup.py launch
 # the kernels compiled (or loaded) once, before two workers share the cache
 "$venv/bin/python" -c 'from amb_ros.core.warmup import compile_kernels; compile_kernels()'
-# two workers: the network tests in order on one (their own group), the rest spread over both
+# two workers: each runs half of the network tests in order (two groups), the rest spread
 exec "$venv/bin/python" -m pytest -q -n 2 --dist loadgroup --durations=25 "$@"

@@ -17,11 +17,21 @@ from amb_ros.nodes import EXECUTABLES
 from amb_ros.core.simulation import simulate
 
 
+#: The network test modules of the second worker (``-n 2 --dist loadgroup``), the rest on the
+#: first: two halves of about equal time (the per-module times of the stress runs' reports).
+#: A module stays whole on one worker, in order: its module-scoped networks, its domains.
+SECOND_HALF = ('test_shutdown', 'test_hardening_params', 'test_network_realtime',
+               'test_param_client', 'test_startup_conventions', 'test_sweep_cluster',
+               'test_bag_conventions', 'test_sensitivity_network', 'test_transport_floor',
+               'test_hardening_nodes')
+
+
 def pytest_collection_modifyitems(items):
-    """Keep the network tests together, in order, on one worker (``-n 2 --dist loadgroup``)."""
+    """Put the network tests in two groups, each on its own worker, each module whole."""
     for item in items:
         if item.get_closest_marker('network') is not None:
-            item.add_marker(pytest.mark.xdist_group('network'))
+            half = 'b' if item.module.__name__.rsplit('.', 1)[-1] in SECOND_HALF else 'a'
+            item.add_marker(pytest.mark.xdist_group(f'network_{half}'))
 
 
 @pytest.fixture(scope='session', autouse=True)
