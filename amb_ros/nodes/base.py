@@ -197,9 +197,12 @@ class AmbNode(Node):
     def drain(self, spin):
         """After a stop request, before ``close``: take what is still queued (the recorder)."""
 
-    def close(self):
+    def close(self, run_over=False):
         """
         Before the node is destroyed: let the readers acknowledge the loop samples.
+
+        ``run_over``: another node of the process ended the run (a container whose recorder
+        has every sample): this one waits for its readers too, as if it had ended it.
 
         A reliable writer that goes away takes its unacknowledged samples with it, so a
         recorder still behind the loop would lose the tail of a run. Each loop publisher
@@ -211,7 +214,7 @@ class AmbNode(Node):
         whole ``ACK_WAIT_S`` for a reader that is gone. The low-rate topics are skipped: their
         acknowledgements wait for the writer's periodic heartbeat.
         """
-        if not self.finished:
+        if not (self.finished or run_over):
             return
         deadline = time.monotonic() + ACK_WAIT_S
         for pub in self.publishers:

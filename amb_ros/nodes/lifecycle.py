@@ -144,6 +144,7 @@ def run_node(factory, args=None, kernels=False):
     code = 0
     started = False
     executor = None
+    run_over = False  # a node ended the run itself (each node then lets its readers ack)
     try:
         if stop:
             raise KeyboardInterrupt
@@ -178,6 +179,7 @@ def run_node(factory, args=None, kernels=False):
             while not stop and rclpy.ok() and not any(node.finished for node in nodes):
                 executor.spin_once(timeout_sec=0.05)
             code = 0 if stop else max(node.exit_code for node in nodes)
+            run_over = not stop and any(node.finished for node in nodes)
             for node in nodes:  # what is still queued (the recorder's messages)
                 node.drain(lambda seconds: executor.spin_once(timeout_sec=seconds))
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -199,7 +201,7 @@ def run_node(factory, args=None, kernels=False):
         if executor is not None:  # let go of the entities, so that destroying them is real
             executor.shutdown()
         for node in reversed(nodes):  # a container: the plant first, the recorder last
-            node.close()
+            node.close(run_over=run_over)
             node.destroy_node()
         if partial:  # its __init__ raised: nothing of its own to close
             with contextlib.suppress(AttributeError):  # rclpy's Node.__init__ itself failed

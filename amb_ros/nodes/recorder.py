@@ -471,7 +471,7 @@ class RecorderNode(AmbNode):
             while time.monotonic() < window:
                 spin(0.01)
 
-    def close(self):
+    def close(self, run_over=False):
         """Finalize the bag (metadata written); called on shutdown."""
         if self.writer is not None:
             for topic in self.types:
