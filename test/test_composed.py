@@ -91,12 +91,12 @@ def test_amb_param_switches_the_law_of_a_composed_controller(composed):
     assert wait_for(lambda: len(probe.voltages) > 200, 60, spin=probe.spin), \
         net.log('plant')[-3000:]
     assert probe.laws[-1] == 'pid'
-    out = amb_param(net, 'set', '/controller', 'law', 'fl_flux_sum')
+    out = amb_param(net, 'set', 'controller', 'law', 'fl_flux_sum')
     assert out.stdout.strip() == 'Set parameter successful', out
     assert wait_for(lambda: probe.laws[-1] == 'fl_flux_sum', 30, spin=probe.spin)
-    assert amb_param(net, 'get', '/controller', 'law').stdout.strip() == \
+    assert amb_param(net, 'get', 'controller', 'law').stdout.strip() == \
         'String value is: fl_flux_sum'
-    refused = amb_param(net, 'set', '/plant', 'rate_hz', '100.0')
+    refused = amb_param(net, 'set', 'plant', 'rate_hz', '100.0')
     assert 'Setting parameter failed' in refused.stdout, refused
     names = {name for name in probe.node.get_node_names()}
     assert set(COMPOSED) <= names  # every composed node is its own node in the graph
