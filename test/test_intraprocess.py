@@ -22,6 +22,25 @@ class FakePublisher:
         return self.matched
 
 
+class Executor:
+    """What the bus uses of an executor: ``create_task``, here a list run by ``run``."""
+
+    def __init__(self, bus):
+        self.tasks = []
+        bus.attach(self)
+
+    def create_task(self, fn):
+        self.tasks.append(fn)
+
+    def run(self):
+        """Run the tasks, and those they schedule, until none is left; return how many."""
+        count = 0
+        while self.tasks:
+            self.tasks.pop(0)()
+            count += 1
+        return count
+
+
 def reader_on(bus, topic, callback):
     """Register and return a reader of ``topic`` calling ``callback``."""
     reader = Reader(callback)
@@ -31,6 +50,7 @@ def reader_on(bus, topic, callback):
 
 def test_a_chain_of_answers_runs_in_publish_order_and_never_nests():
     bus, log, depth = Bus(), [], [0]
+    executor = Executor(bus)
     pubs = {t: LoopPublisher(FakePublisher(t, log), bus)
             for t in ('/sensors', '/flux', '/voltage')}
 
@@ -48,9 +68,28 @@ def test_a_chain_of_answers_runs_in_publish_order_and_never_nests():
     reader_on(bus, '/flux', node('controller', '/voltage'))
     reader_on(bus, '/voltage', node('plant'))
     pubs['/sensors'].publish(b's0')
+    assert log == []  # a publish only queues: nothing runs inside the publisher's callback
+    assert executor.run() == 1  # one turn
     assert log == [('estimator', 1, b's0'), ('recorder', 1, b's0'),
                    ('controller', 1, b's0>estimator'), ('plant', 1, b's0>estimator>controller')]
     assert not bus.queue and not bus.running
+
+
+def test_what_a_callback_publishes_is_queued_whole_before_any_of_it_is_delivered():
+    bus, got = Bus(), []
+    executor = Executor(bus)
+    pubs = {t: LoopPublisher(FakePublisher(t, []), bus) for t in ('/sensors', '/truth')}
+
+    def plant(k):  # a sample's sensors, then its truth; the answer to k asks for k + 1
+        pubs['/sensors'].publish(k)
+        pubs['/truth'].publish(k)
+
+    reader_on(bus, '/sensors', lambda k: (got.append(('sensors', k)), k < 3 and plant(k + 1)))
+    reader_on(bus, '/truth', lambda k: got.append(('truth', k)))
+    plant(0)
+    executor.run()
+    assert [k for topic, k in got if topic == 'truth'] == [0, 1, 2, 3]  # each topic in order
+    assert got[:3] == [('sensors', 0), ('truth', 0), ('sensors', 1)]
 
 
 def test_a_loop_that_never_ends_gives_the_executor_its_turns(monkeypatch):
@@ -67,24 +106,29 @@ def test_a_loop_that_never_ends_gives_the_executor_its_turns(monkeypatch):
 
     reader_on(bus, '/clock', plant)
     pub.publish(0)
-    assert received == [0] and scheduled == [bus.turn]  # one task, not one per item
+    pub.publish(0)
+    assert received == [] and scheduled == [bus.turn]  # one task, not one per message
+    scheduled.pop()()
+    assert received == [0] and scheduled == [bus.turn]  # the rest: the next turn
     while scheduled:
         scheduled.pop()()
-    assert received == [0, 1, 2, 3, 4, 5]
+    assert received == [0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5]  # in publish order
     assert not log  # no reader outside the process: nothing went to DDS
 
 
 def test_dds_gets_the_message_first_when_a_reader_outside_matched_and_its_copy_is_taken_once():
     bus, log = Bus(), []
+    executor = Executor(bus)
     dds = FakePublisher('/sensors', log, matched=3)  # two readers here, one outside
     pub = LoopPublisher(dds, bus)
     readers = [reader_on(bus, '/sensors', lambda data, n=n: log.append((n, data)))
                for n in ('controller', 'recorder')]
     pub.publish(b'k1')
-    assert log == [('dds', '/sensors', b'k1'), ('controller', b'k1'), ('recorder', b'k1')]
-    for reader in readers:  # the DDS copy of the direct delivery
+    for reader in readers:  # the DDS copy may come before the direct delivery: dropped
         reader.from_dds(b'k1')
-    assert len(log) == 3 and [r.dropped for r in readers] == [1, 1]
+    executor.run()
+    assert log == [('dds', '/sensors', b'k1'), ('controller', b'k1'), ('recorder', b'k1')]
+    assert [r.dropped for r in readers] == [1, 1]
     readers[0].from_dds(b'k1')  # the same bytes from outside (a resend): taken
     readers[0].from_dds(b'k2')  # a message from outside the process: taken
     assert log[3:] == [('controller', b'k1'), ('controller', b'k2')]
@@ -92,9 +136,11 @@ def test_dds_gets_the_message_first_when_a_reader_outside_matched_and_its_copy_i
 
 def test_no_reader_outside_means_no_dds_message_and_no_token():
     bus, log = Bus(), []
+    executor = Executor(bus)
     pub = LoopPublisher(FakePublisher('/flux', log, matched=1), bus)
     reader = reader_on(bus, '/flux', lambda data: log.append(('controller', data)))
     pub.publish(b'f')
+    executor.run()
     assert log == [('controller', b'f')] and not reader.tokens
 
 
@@ -123,8 +169,9 @@ def test_a_callback_that_raises_leaves_the_bus_idle_and_the_rest_for_a_later_tur
 
     reader_on(bus, '/sensors', broken)
     reader_on(bus, '/sensors', got.append)
+    pub.publish(b'x')
     with pytest.raises(RuntimeError):
-        pub.publish(b'x')
+        scheduled.pop()()
     assert not bus.running and scheduled == [bus.turn]
     scheduled.pop()()
     assert got == [b'x']
@@ -132,6 +179,7 @@ def test_a_callback_that_raises_leaves_the_bus_idle_and_the_rest_for_a_later_tur
 
 def test_a_reader_removed_during_a_turn_gets_nothing_more():
     bus, got = Bus(), []
+    executor = Executor(bus)
     pub = LoopPublisher(FakePublisher('/voltage', [], matched=0), bus)
     late = Reader(lambda data: got.append(('late', data)))
 
@@ -142,4 +190,5 @@ def test_a_reader_removed_during_a_turn_gets_nothing_more():
     reader_on(bus, '/voltage', first)
     bus.add('/voltage', late)
     pub.publish(b'v')
+    executor.run()
     assert got == [('first', b'v')] and bus.readers_of('/voltage') == pub.readers

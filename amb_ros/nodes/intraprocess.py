@@ -20,12 +20,13 @@ bytes) with the reader, and the DDS copy that equals a token is dropped with it:
 per copy, at most ``TOKENS`` kept (a best-effort copy that never comes ages out). A message
 from outside the process has no token and is taken as before.
 
-Order. Deliveries are queued in publish order and run one after another, never nested: a
-callback that publishes (the estimator answering the sensors with its flux) queues its message
-behind those already queued. The queue is run by the publish that finds it idle, for at most
-``TURN_S`` of wall time; what is left then is run in a later turn scheduled on the executor
-(``attach``), so that timers, parameter services and signals are served between the turns of
-a lockstep loop, which would otherwise run entirely inside one callback.
+Order. A publish only queues: the deliveries run in publish order, one after another, never
+nested, in turns that the executor runs as tasks (``attach``) once the callback that published
+has returned. So every message a callback publishes is queued before any of them is delivered
+(the plant's sensors, clock and truth of a sample stay in order on every topic), and a
+callback never runs inside another's publish. A turn runs for at most ``TURN_S`` of wall time
+and schedules the next for what is left, so that timers, parameter services and signals are
+served between the turns of a lockstep loop, which would otherwise never leave its turn.
 """
 
 import time
@@ -98,7 +99,7 @@ class Bus:
 
     def post(self, readers, data, copied):
         """
-        Deliver ``data`` to ``readers``: queue it and, unless a turn is on, run a turn.
+        Deliver ``data`` to ``readers``: queue it, and schedule a turn unless one is on.
 
         Parameters
         ----------
@@ -115,7 +116,7 @@ class Bus:
                 reader.tokens.append(data)
             self.queue.append((reader.callback, data))
         if not self.running:
-            self.turn()
+            self.later()
 
     def turn(self):
         """Run queued deliveries for at most ``TURN_S``; schedule the rest for a later turn."""
@@ -138,7 +139,7 @@ class Bus:
                 self.later()
 
     def later(self):
-        """Schedule a turn on the executor (once; before ``attach``, the first turn runs it)."""
+        """Schedule a turn on the executor, once (before ``attach``: at ``attach``)."""
         if self.schedule is not None and not self.scheduled:
             self.scheduled = True
             self.schedule(self.turn)
@@ -179,7 +180,7 @@ class LoopPublisher:
             self.publisher.publish(data)
             return
         copied = self.publisher.get_subscription_count() > len(readers)
-        if copied:  # before the direct delivery, whose turn may publish what comes after it
+        if copied:
             self.publisher.publish(data)
         self.bus.post(readers, data, copied)
 
