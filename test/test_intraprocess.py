@@ -192,3 +192,13 @@ def test_a_reader_removed_during_a_turn_gets_nothing_more():
     pub.publish(b'v')
     executor.run()
     assert got == [('first', b'v')] and bus.readers_of('/voltage') == pub.readers
+
+
+def test_the_end_of_a_run_delivers_what_is_queued_without_the_executor():
+    bus, got = Bus(), []
+    pub = LoopPublisher(FakePublisher('/sensors', [], matched=0), bus)
+    reader_on(bus, '/sensors', lambda k: (got.append(k), k < 3 and pub.publish(k + 1)))
+    pub.publish(0)  # not attached: no executor runs a turn
+    assert got == []
+    bus.flush()
+    assert got == [0, 1, 2, 3] and not bus.queue

@@ -138,6 +138,17 @@ class Bus:
             if self.queue:
                 self.later()
 
+    def flush(self, limit_s=0.2):
+        """
+        Deliver what is queued now, in turns, for at most ``limit_s`` [s] (the run is over).
+
+        The end of a run: the executor no longer spins, and the recorder of the process must
+        still get the last samples.
+        """
+        end = time.monotonic() + limit_s
+        while self.queue and not self.running and time.monotonic() < end:
+            self.turn()
+
     def later(self):
         """Schedule a turn on the executor, once (before ``attach``: at ``attach``)."""
         if self.schedule is not None and not self.scheduled:

@@ -180,6 +180,8 @@ def run_node(factory, args=None, kernels=False):
                 executor.spin_once(timeout_sec=0.05)
             code = 0 if stop else max(node.exit_code for node in nodes)
             run_over = not stop and any(node.finished for node in nodes)
+            if intraprocess.BUS is not None:  # the last samples to the readers of the process
+                intraprocess.BUS.flush()
             for node in nodes:  # what is still queued (the recorder's messages)
                 node.drain(lambda seconds: executor.spin_once(timeout_sec=seconds))
     except (KeyboardInterrupt, ExternalShutdownException):
