@@ -202,3 +202,16 @@ def test_the_end_of_a_run_delivers_what_is_queued_without_the_executor():
     assert got == []
     bus.flush()
     assert got == [0, 1, 2, 3] and not bus.queue
+
+
+def test_a_kept_count_of_matched_readers_decides_without_asking_the_publisher():
+    bus, log = Bus(), []
+    executor = Executor(bus)
+    dds = FakePublisher('/sensors', log, matched=1)
+    pub = LoopPublisher(dds, bus)
+    reader_on(bus, '/sensors', lambda data: None)
+    pub.on_matched(type('Info', (), {'current_count': 2})())  # a reader outside matched
+    dds.matched = 0  # what asking would say now: not asked
+    pub.publish(b'k')
+    executor.run()
+    assert log == [('dds', '/sensors', b'k')]

@@ -12,6 +12,7 @@ publishers (``create_loop_publisher``) hand their bytes straight to the same cal
 import time
 
 from rclpy.duration import Duration
+from rclpy.event_handler import PublisherEventCallbacks, UnsupportedEventTypeError
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -167,9 +168,22 @@ class AmbNode(Node):
         readers of the process get each message directly, DDS only when a reader outside the
         process has matched.
         """
-        publisher = self.create_publisher(msg_type, topic, qos)
         bus = intraprocess.BUS
-        return publisher if bus is None else intraprocess.LoopPublisher(publisher, bus)
+        if bus is None:
+            return self.create_publisher(msg_type, topic, qos)
+        made = []  # the matched event keeps the count (asking per publish costs microseconds)
+        events = PublisherEventCallbacks(matched=lambda info: made[0].on_matched(info))
+        counted = True
+        try:
+            publisher = self.create_publisher(msg_type, topic, qos, event_callbacks=events)
+        except UnsupportedEventTypeError:  # no such event here: asked per publish
+            publisher = self.create_publisher(msg_type, topic, qos)
+            counted = False
+        loop = intraprocess.LoopPublisher(publisher, bus)
+        if counted:
+            loop.matched = publisher.get_subscription_count()
+        made.append(loop)
+        return loop
 
     def take(self, wire, data, topic):
         """

@@ -175,7 +175,7 @@ class LoopPublisher:
 
     """
 
-    __slots__ = ('publisher', 'bus', 'readers', 'topic_name', 'qos_profile')
+    __slots__ = ('publisher', 'bus', 'readers', 'topic_name', 'qos_profile', 'matched')
 
     def __init__(self, publisher, bus):
         self.publisher = publisher
@@ -183,14 +183,22 @@ class LoopPublisher:
         self.topic_name = publisher.topic_name
         self.qos_profile = publisher.qos_profile
         self.readers = bus.readers_of(self.topic_name)
+        self.matched = None  # readers matched, kept by ``on_matched`` (None: asked per publish)
+
+    def on_matched(self, info):
+        """Keep the count of matched readers (the publisher's ``matched`` event)."""
+        self.matched = int(info.current_count)
 
     def publish(self, data):
-        """Publish the serialized message ``data``: to DDS first if a reader outside matched."""
+        """Publish the serialized message ``data``: to DDS too if a reader outside matched."""
         readers = self.readers
         if not readers:
             self.publisher.publish(data)
             return
-        copied = self.publisher.get_subscription_count() > len(readers)
+        matched = self.matched
+        if matched is None:
+            matched = self.publisher.get_subscription_count()
+        copied = matched > len(readers)
         if copied:
             self.publisher.publish(data)
         self.bus.post(readers, data, copied)
