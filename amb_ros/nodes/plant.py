@@ -4,15 +4,15 @@
 realtime: the plant steps on absolute deadlines of the monotonic clock at ``rate_hz``
 (``pacing.Deadlines``; a timer only wakes it) holding the latest voltage; a voltage that does
 not answer the sample just published is a stale step. A step taken after the next deadline
-had passed is late (``deadline_misses``): the rig is integrated over the periods it passed in
-that one step and the samples between are never published (``skipped_samples``), so a late
-plant sends no burst. lockstep: the plant publishes
-``/clock`` for sample k, waits for the disturbance of k (when ``wait_for_disturbance``),
-publishes the sensors of k, waits for the voltage stamped k (with ``wait_for_flux`` also for
-the flux estimate of k, so that no node of the loop can fall behind it) and then integrates to
-k+1. After ``run_steps`` samples it stops; with ``hold_at_end`` (as ``amb run`` starts it) it
-keeps its writers and their history until it is stopped, so a recorder behind the loop still
-gets the tail (the recorder then ends the run, ``recorder lockstep_samples``).
+had passed is late (``deadline_misses``); the deadlines it passed are skipped
+(``skipped_deadlines``), not made up by a burst, so the rig's time falls behind the wall clock
+by them and the achieved rate (``/diagnostics``) says so; every sample is still published.
+lockstep: the plant publishes ``/clock`` for sample k, waits for the disturbance of k (when
+``wait_for_disturbance``), publishes the sensors of k, waits for the voltage stamped k (with
+``wait_for_flux`` also for the flux estimate of k, so that no node of the loop can fall behind it)
+and then integrates to k+1. After ``run_steps`` samples it stops; with ``hold_at_end`` (as ``amb
+run`` starts it) it keeps its writers and their history until it is stopped, so a recorder behind
+the loop still gets the tail (the recorder then ends the run, ``recorder lockstep_samples``).
 Watchdog: with no valid voltage for ``watchdog_ms`` the coils are de-energized (0 V, they
 free-wheel through R and the rotor lands on the backup bearing) until voltages return; in
 lockstep the plant waits ``lockstep_timeout_s``, reports on ``/diagnostics`` and stops.
@@ -66,7 +66,7 @@ class PlantNode(AmbNode):
     """The rig simulator node."""
 
     def __init__(self):
-        super().__init__('plant', ('stale', 'deadline_misses', 'skipped_samples',
+        super().__init__('plant', ('stale', 'deadline_misses', 'skipped_deadlines',
                                    'touchdowns', 'saturated',
                                    'watchdog_trips', 'stamp_ahead', 'stamp_backwards',
                                    'rescued_steps', 'inputs_expired'))
@@ -436,11 +436,10 @@ class PlantNode(AmbNode):
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
     def tick_realtime(self):
-        periods = self.deadlines.due(time.monotonic_ns())
-        if not periods:
+        if not self.deadlines.due(time.monotonic_ns()):
             return  # woken before the deadline (timer jitter)
         self.counts['deadline_misses'] = self.deadlines.late
-        self.counts['skipped_samples'] = self.deadlines.skipped
+        self.counts['skipped_deadlines'] = self.deadlines.skipped
         now = time.monotonic()
         command = self.voltage
         if self.voltage_stamp != self.sample_stamp():
@@ -452,10 +451,7 @@ class PlantNode(AmbNode):
                 self.get_logger().warn('no valid voltage: watchdog de-energizes the coils')
             command = None
         self.hold_inputs(now)
-        for _ in range(periods):  # late: the rig went on meanwhile, on the held command
-            self.advance(command)
-            if self.run_over:
-                break
+        self.advance(command)
         self.publish_sample()
 
     # -- lockstep --------------------------------------------------------------------------
