@@ -10,9 +10,9 @@ by them and the achieved rate (``/diagnostics``) says so; every sample is still 
 lockstep: the plant publishes ``/clock`` for sample k, waits for the disturbance of k (when
 ``wait_for_disturbance``), publishes the sensors of k, waits for the voltage stamped k (with
 ``wait_for_flux`` also for the flux estimate of k, so that no node of the loop can fall behind it)
-and then integrates to k+1. After ``run_steps`` samples it stops; with ``hold_at_end`` (as ``amb
-run`` starts it) it keeps its writers and their history until it is stopped, so a recorder behind
-the loop still gets the tail (the recorder then ends the run, ``recorder lockstep_samples``).
+and then integrates to k+1. After ``run_steps`` samples it stops; with ``hold_at_end`` (as
+``amb run`` starts it) it keeps its writers and their history until it is stopped, so a recorder
+behind the loop still gets the tail (the recorder then ends the run: ``lockstep_samples``).
 Watchdog: with no valid voltage for ``watchdog_ms`` the coils are de-energized (0 V, they
 free-wheel through R and the rotor lands on the backup bearing) until voltages return; in
 lockstep the plant waits ``lockstep_timeout_s``, reports on ``/diagnostics`` and stops.
