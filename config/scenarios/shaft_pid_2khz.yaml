@@ -22,9 +22,9 @@
   ros__parameters:
     law: pid
     pid:
-      omega: 250.0
+      omega: 350.0
       integral_time: 0.2
-      current_bandwidth: 1600.0
+      current_bandwidth: 2000.0
       voltage_limit: 100.0
 /**/disturbance:
   ros__parameters:

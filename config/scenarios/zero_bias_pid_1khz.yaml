@@ -22,7 +22,7 @@
   ros__parameters:
     law: pid
     pid:
-      omega: 120.0
+      omega: 160.0
       integral_time: 0.2
       bias_flux_density: 0.2
       current_bandwidth: 800.0
