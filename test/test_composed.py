@@ -12,8 +12,6 @@ import sys
 
 import numpy as np
 import pytest
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
 
 from amb_ros.core.bag.reader import read_bag
 from amb_ros.core.scenario import Scenario
@@ -30,27 +28,23 @@ isolate()
 
 #: The blended estimator reads the voltage of the sample before: every loop topic is in use.
 EVERY_TOPIC = ['disturbance.start_time:=0.01', 'flux_estimator.method:=blended']
-#: Every sample a reader outside the process may hold (none of them dropped by its queue).
-KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
 
 
-def test_the_composed_lockstep_run_equals_amb_sim_and_a_reader_outside_gets_every_sample(
-        tmp_path):
-    probe = Probe(BASE_DOMAIN + 1)  # a reader in another process, there before the loop
-    outside = []
-    probe.node.create_subscription(JointState, 'sensors', outside.append, KEEP_ALL)
+#: The loop without its recorder: the recorder then runs in its own process, a reader outside.
+LOOP = tuple(name for name in COMPOSED if name != 'recorder')
+
+
+@pytest.mark.parametrize('composed', [COMPOSED, LOOP], ids=['rig', 'recorder_outside'])
+def test_a_composed_lockstep_run_equals_amb_sim_with_its_recorder_inside_or_outside(
+        tmp_path, composed):
+    # recorder_outside: every sample reaches a reader in another process, over DDS (the plant
+    # waits for that recorder to report every loop writer matched before the first sample)
+    net = Network(tmp_path, 'beam_pid', EVERY_TOPIC, 'lockstep', duration=0.03, domain=1,
+                  composed=composed)
     try:
-        net = Network(tmp_path, 'beam_pid', EVERY_TOPIC, 'lockstep', duration=0.03, domain=1,
-                      composed=COMPOSED)
-        try:
-            assert net.wait_run(90.0, spin=probe.spin) == 0, net.log('plant')[-3000:]
-        finally:
-            net.close()
-        probe.spin(0.5)  # what DDS still carries to the reader outside
+        assert net.wait_run(90.0) == 0, net.log('plant')[-3000:]
     finally:
-        probe.close()
+        net.close()
     data = read_bag(net.bag)
     run = simulate(Scenario.load('beam_pid').override(EVERY_TOPIC), 0.03)
     sensors = data.joint('sensors')
@@ -66,9 +60,6 @@ def test_the_composed_lockstep_run_equals_amb_sim_and_a_reader_outside_gets_ever
         ahead = LEAD if topic == 'sensor_injection' else 0
         assert len(stamps) == len(run['stamp_ns']) + ahead, topic
         assert np.array_equal(stamps[:len(run['stamp_ns'])], run['stamp_ns']), topic
-    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in outside]
-    assert stamps == list(run['stamp_ns'])  # every sample, once, in order
-    assert np.array_equal([list(m.position) for m in outside], run['gaps'])
 
 
 @pytest.fixture(scope='module')
