@@ -118,9 +118,11 @@ def test_a_kill_9_of_the_composed_container_leaves_no_process_and_no_params_file
     try:
         assert wait_for(lambda: len(children(process.pid)) == 1, 150.0), process.poll()
         pids = children(process.pid)
+        # in the graph: the container has run (before its exec, a child's command line is
+        # still amb run's)
+        assert set(COMPOSED) <= graph_names(domain, COMPOSED, 120.0)
         params = params_of(pids[0])
         assert params.is_file()
-        assert set(COMPOSED) <= graph_names(domain, COMPOSED, 120.0)
         os.kill(pids[0], signal.SIGKILL)
         out, err = process.communicate(timeout=60)
         assert not alive(pids[0])
