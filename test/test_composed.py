@@ -96,10 +96,13 @@ def test_amb_param_switches_the_law_of_a_composed_controller(composed):
 def test_each_composed_node_reports_on_diagnostics(composed):
     net, probe = composed
     wanted = {f'/{name}' for name in COMPOSED}
-    assert wait_for(lambda: wanted <= set(probe.diagnostics), 30, spin=probe.spin), \
-        sorted(probe.diagnostics)
-    assert int(probe.diagnostics['/plant']['sample']) > 0
-    assert int(probe.diagnostics['/controller']['samples']) > 0
+    seen = probe.diagnostics
+
+    def running():  # the latest status of each node, once the loop runs
+        return (wanted <= set(seen) and int(seen['/plant']['sample']) > 0
+                and int(seen['/controller']['samples']) > 0)
+
+    assert wait_for(running, 30, spin=probe.spin), seen
 
 
 def amb_run_composed(tmp_path, domain):
