@@ -75,10 +75,9 @@ class Bus:
     def __init__(self):
         self.readers = {}        # resolved topic name -> list of Reader (shared, live)
         self.queue = deque()     # (callback, data) in publish order
-        self.running = False     # a turn is on (a publish inside it only queues)
+        self.running = False     # a turn is on (it schedules the next itself)
         self.schedule = None     # schedule(fn): run fn later on the executor (``attach``)
         self.scheduled = False
-        self.delivered = 0
 
     def readers_of(self, topic):
         """Return the live list of in-process readers of ``topic`` (resolved name)."""
@@ -129,7 +128,6 @@ class Bus:
         try:
             while queue:
                 callback, data = queue.popleft()
-                self.delivered += 1
                 callback(data)
                 if time.monotonic() > end:
                     break
@@ -156,7 +154,7 @@ class Bus:
             self.schedule(self.turn)
 
     def attach(self, executor):
-        """Run the turns that a full turn leaves over as tasks of ``executor``."""
+        """Run the turns as tasks of ``executor`` (``create_task``)."""
         self.schedule = executor.create_task
         if self.queue:
             self.later()
