@@ -44,7 +44,9 @@ ends the run (the lockstep plant holds its writers until then, ``hold_at_end``).
 over (its last sensor sample in, or the plant gone) and no new sample arrives for
 ``DRAIN_STALL_S``, it names each incomplete topic with its count in one error line, closes the
 bag and exits 1: a sample that DDS could not deliver (a killed writer's) is reported, not lost
-silently. ``/diagnostics`` shows the counts meanwhile.
+silently. A sample the lockstep plant sent again (its resend of a sample whose answer it has
+not received, byte for byte the same message) is written once (``resends``).
+``/diagnostics`` shows the counts meanwhile.
 
 Losses. A message DDS could not hand over (the subscription's queue overflowed, the writer's
 history no longer held it) is a ``message_lost`` event: counted per topic, shown on
@@ -72,6 +74,7 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
 from .base import AmbNode
 from .lifecycle import run_node
 from .messages import LATCHED_QOS, LOOP_QOS
+from .sync import StampStore
 from ..core.bag import topics as T
 from ..core.bag.completeness import SampleTracker, describe_missing
 from ..core.bag.writer import open_writer, typestore
@@ -88,6 +91,9 @@ _STAMP = {0: struct.Struct('>iI'), 1: struct.Struct('<iI')}  # by the CDR endian
 FLUSH_S = 0.25
 #: Longest drain of the queued messages once stopped [s] (``drain``; a node exits within 1 s).
 DRAIN_S = 0.3
+#: Lockstep: the latest messages per topic a resend is looked up among (the disturbance
+#: node's go out two samples ahead).
+RESEND_WINDOW = 8
 #: Lockstep: a run that is over, with no new sample for this long, is recorded as it is [s].
 DRAIN_STALL_S = 5.0
 
@@ -219,6 +225,8 @@ class RecorderNode(AmbNode):
         self.connections = {}
         self.messages = {}       # per topic: messages written
         self.dropped = {}        # per topic: messages DDS lost before they were taken
+        self.recent = {}         # lockstep: per per-sample topic, the latest messages by stamp
+        self.resends = 0         # lockstep: the plant's resends of a sample, not written again
         self.subscriptions_by_topic = {}
         self.skipped = set()     # topics whose type is not installed here
         self.law_topic = self.resolve_topic_name(T.ACTIVE_LAW)
@@ -304,8 +312,14 @@ class RecorderNode(AmbNode):
             header = header_ns(data) if self.stamped[topic] else None
             if topic == self.clock_topic and self.drives_clock and self.accept_clock(header):
                 self.recorded_clock_ns = header
-            if self.tracker is not None and self.tracker.note(topic, header):
-                self.progress = time.monotonic()
+            if self.tracker is not None and topic in self.per_sample:
+                recent = self.recent.setdefault(topic, StampStore(RESEND_WINDOW))
+                if recent.get(header) == data:  # a lockstep resend: once in the bag
+                    self.resends += 1
+                    return
+                recent.put(header, data)
+                if self.tracker.note(topic, header):
+                    self.progress = time.monotonic()
             stamp = self.bag_time(topic, header)
             conn = self.connections.get(topic) or self.connect(topic)
             if self.file_start is None:
@@ -443,6 +457,7 @@ class RecorderNode(AmbNode):
         total = sum(self.messages.values())
         values = {'path': self.path, 'messages': total, 'topics': len(self.types),
                   'dropped': sum(self.dropped.values()),
+                  'resends': self.resends,
                   'writers_unmatched': ','.join(self.writers_unmatched()) or 'none'}
         level, message = 0, 'recording'
         if self.tracker is not None:
