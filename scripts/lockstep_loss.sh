@@ -9,13 +9,7 @@ runs=${1:?usage: lockstep_loss.sh N [amb run options]}
 shift
 out=$(mktemp -d /tmp/amb_loss_XXXX)
 cd "$root"
-"$venv/bin/python" -c 'from amb_ros.core.warmup import compile_kernels; compile_kernels()'
-busy=()
-for _ in 1 2; do
-  "$venv/bin/python" -c 'while True: pass' &
-  busy+=($!)
-done
-trap 'kill "${busy[@]}" 2> /dev/null || true' EXIT
+. "$root/scripts/busy_load.sh"
 complete=0
 for run in $(seq 1 "$runs"); do
   code=0

@@ -8,13 +8,7 @@ rounds=${1:?usage: stress_tests.sh N [pytest arguments]}
 shift
 out=$(mktemp -d /tmp/amb_stress_XXXX)
 cd "$root"
-"$venv/bin/python" -c 'from amb_ros.core.warmup import compile_kernels; compile_kernels()'
-busy=()
-for _ in 1 2; do
-  "$venv/bin/python" -c 'while True: pass' &
-  busy+=($!)
-done
-trap 'kill "${busy[@]}" 2> /dev/null || true' EXIT
+. "$root/scripts/busy_load.sh"
 for round in $(seq 1 "$rounds"); do
   start=$(date +%s)
   "$venv/bin/python" -m pytest -q -m network -p no:cacheprovider \

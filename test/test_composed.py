@@ -10,25 +10,16 @@ import signal
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
-from amb_ros.core.bag.reader import read_bag
-from amb_ros.core.scenario import Scenario
-from amb_ros.core.simulation import simulate
-from amb_ros.nodes.disturbance import LEAD
 from amb_ros.tools.launcher import COMPOSED
 from rosnet import BASE_DOMAIN, Network, isolate, wait_for
-from test_network import amb_param, LOCKSTEP_BEAM, Probe
-from test_shutdown import alive, children, graph_names, params_of
+from test_network import amb_param, LOCKSTEP_BEAM, Probe, run_equals_amb_sim
+from test_shutdown import alive, children, end_run, graph_names, params_of
 
 pytestmark = pytest.mark.network  # every test here starts ROS nodes
 
 isolate()
-
-#: The blended estimator reads the voltage of the sample before: every loop topic is in use.
-EVERY_TOPIC = ['disturbance.start_time:=0.01', 'flux_estimator.method:=blended']
-
 
 #: The loop without its recorder: the recorder then runs in its own process, a reader outside.
 LOOP = tuple(name for name in COMPOSED if name != 'recorder')
@@ -37,29 +28,10 @@ LOOP = tuple(name for name in COMPOSED if name != 'recorder')
 @pytest.mark.parametrize('composed', [COMPOSED, LOOP], ids=['rig', 'recorder_outside'])
 def test_a_composed_lockstep_run_equals_amb_sim_with_its_recorder_inside_or_outside(
         tmp_path, composed):
-    # recorder_outside: every sample reaches a reader in another process, over DDS (the plant
-    # waits for that recorder to report every loop writer matched before the first sample)
-    net = Network(tmp_path, 'beam_pid', EVERY_TOPIC, 'lockstep', duration=0.03, domain=1,
-                  composed=composed)
-    try:
-        assert net.wait_run(90.0) == 0, net.log('plant')[-3000:]
-    finally:
-        net.close()
-    data = read_bag(net.bag)
-    run = simulate(Scenario.load('beam_pid').override(EVERY_TOPIC), 0.03)
-    sensors = data.joint('sensors')
-    assert np.array_equal(sensors.stamp_ns, run['stamp_ns'])
-    for got, want in ((sensors.position, run['gaps']), (sensors.velocity, run['gap_rates']),
-                      (sensors.effort, run['currents']),
-                      (data.joint('voltage').effort, run['voltage']),
-                      (data.joint('flux').position, run['flux_est'])):
-        assert np.array_equal(got, want)  # bit for bit: the same bytes as over DDS
-    for topic in ('truth/rotor', 'truth/coils', 'flux', 'voltage', 'reference',
-                  'controller/state', 'sensor_injection'):  # one message per sample, each once
-        stamps = data.joint(topic).stamp_ns
-        ahead = LEAD if topic == 'sensor_injection' else 0
-        assert len(stamps) == len(run['stamp_ns']) + ahead, topic
-        assert np.array_equal(stamps[:len(run['stamp_ns'])], run['stamp_ns']), topic
+    # bit for bit: the same bytes as over DDS. recorder_outside: every sample reaches a reader
+    # in another process, over DDS (the plant waits for that recorder to report every loop
+    # writer matched before the first sample)
+    run_equals_amb_sim(tmp_path, domain=1, composed=composed, bit_for_bit=True)
 
 
 @pytest.fixture(scope='module')
@@ -133,8 +105,4 @@ def test_a_kill_9_of_the_composed_container_leaves_no_process_and_no_params_file
         assert process.returncode != 0 and 'Traceback' not in err, err[-3000:]
         assert 'node(s) failed' in err, err[-3000:]
     finally:
-        for pid in children(process.pid) + pids:
-            if alive(pid):
-                os.kill(pid, signal.SIGKILL)
-        if process.poll() is None:
-            process.kill()
+        end_run(process, pids)

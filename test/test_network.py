@@ -124,32 +124,50 @@ def lockstep(tmp_path_factory):
         net.close()
 
 
-def test_lockstep_network_equals_amb_sim_sample_for_sample(tmp_path):
-    # the blended estimator: the one that reads the voltage of the sample before
-    overrides = ['disturbance.start_time:=0.01', 'flux_estimator.method:=blended']
-    net = Network(tmp_path, 'beam_pid', overrides, 'lockstep', duration=0.03, domain=2)
+#: The blended estimator reads the voltage of the sample before: every loop topic is in use.
+EVERY_TOPIC = ['disturbance.start_time:=0.01', 'flux_estimator.method:=blended']
+
+
+def run_equals_amb_sim(tmp_path, domain, composed=(), bit_for_bit=False):
+    """
+    Run ``beam_pid`` in lockstep for 0.03 s (``EVERY_TOPIC``); check its bag against amb sim.
+
+    The sensors, voltage and flux equal ``amb sim``'s to 1e-12 (bit for bit when asked) and
+    every loop topic holds one message per sample (the disturbance node's go out ahead).
+    Returns the bag read back.
+    """
+    net = Network(tmp_path, 'beam_pid', EVERY_TOPIC, 'lockstep', duration=0.03, domain=domain,
+                  composed=composed)
     try:
-        assert net.wait_run(60.0) == 0, net.log('plant')
+        assert net.wait_run(90.0) == 0, net.log('plant')[-3000:]
     finally:
         net.close()
     data = read_bag(net.bag)
-    run = simulate(Scenario.load('beam_pid').override(overrides), 0.03)
+    run = simulate(Scenario.load('beam_pid').override(EVERY_TOPIC), 0.03)
     sensors = data.joint('sensors')
     assert np.array_equal(sensors.stamp_ns, run['stamp_ns'])
     for got, want in ((sensors.position, run['gaps']), (sensors.velocity, run['gap_rates']),
                       (sensors.effort, run['currents']),
                       (data.joint('voltage').effort, run['voltage']),
                       (data.joint('flux').position, run['flux_est'])):
-        assert np.all(np.abs(got - want) <= 1e-12 * np.maximum(np.abs(want), 1e-300))
-    # each loop topic carries one message per sample (the disturbance node's go out ahead)
+        if bit_for_bit:
+            assert np.array_equal(got, want)
+        else:
+            assert np.all(np.abs(got - want) <= 1e-12 * np.maximum(np.abs(want), 1e-300))
     for topic in ('truth/rotor', 'truth/coils', 'flux', 'voltage', 'reference',
                   'controller/state', 'sensor_injection'):
         stamps = data.joint(topic).stamp_ns
         ahead = LEAD if topic == 'sensor_injection' else 0
         assert len(stamps) == len(run['stamp_ns']) + ahead, topic
         assert np.array_equal(stamps[:len(run['stamp_ns'])], run['stamp_ns']), topic
+    return data
+
+
+def test_lockstep_network_equals_amb_sim_sample_for_sample(tmp_path):
+    data = run_equals_amb_sim(tmp_path, domain=2)
     wrenches = data.wrenches['/disturbance'][0]
-    assert np.array_equal(wrenches, np.unique(wrenches)) and len(wrenches) == len(stamps)
+    assert np.array_equal(wrenches, np.unique(wrenches))
+    assert len(wrenches) == len(data.joint('sensor_injection').stamp_ns)
 
 
 def test_law_switch_through_the_parameter_service_is_bumpless(lockstep):

@@ -224,6 +224,15 @@ def params_of(pid):
     return Path(argv[argv.index('--params-file') + 1])
 
 
+def end_run(process, pids):
+    """End ``amb run`` and every node it started (``pids``, and its children now) by PID."""
+    for pid in children(process.pid) + list(pids):
+        if alive(pid):
+            os.kill(pid, signal.SIGKILL)
+    if process.poll() is None:
+        process.kill()
+
+
 def wait_nodes(process, domain, timeout=150.0):
     """Wait until the five nodes of ``amb run`` are in the graph; return their PIDs."""
     # spawned once amb run's own domain check is over (a probe of ours would make it busy)
@@ -249,11 +258,7 @@ def test_ctrl_c_of_amb_run_stops_the_nodes_in_order_and_still_reports(tmp_path):
         os.killpg(group, signal.SIGINT)  # what the terminal does on Ctrl-C
         out, err = process.communicate(timeout=60)
     finally:
-        if process.poll() is None:
-            process.kill()
-        for pid in children(process.pid) + pids:
-            if alive(pid):
-                os.kill(pid, signal.SIGKILL)
+        end_run(process, pids)
     assert 'Traceback' not in err and 'KeyboardInterrupt' not in err, err[-3000:]
     assert process.returncode == 130, err[-3000:]
     metrics = json.loads(out.strip().splitlines()[-1])
@@ -277,8 +282,4 @@ def test_kill_9_of_amb_run_takes_its_nodes_and_params_file_with_it(tmp_path):
         assert not params.exists()
         assert (tmp_path / 'bag' / 'metadata.yaml').is_file()  # the recorder closed its bag
     finally:
-        for pid in children(process.pid) + pids:
-            if alive(pid):
-                os.kill(pid, signal.SIGKILL)
-        if process.poll() is None:
-            process.kill()
+        end_run(process, pids)

@@ -171,8 +171,8 @@ class AmbNode(Node):
         bus = intraprocess.BUS
         if bus is None:
             return self.create_publisher(msg_type, topic, qos)
-        made = []  # the matched event keeps the count (asking per publish costs microseconds)
-        events = PublisherEventCallbacks(matched=lambda info: made[0].on_matched(info))
+        loop = None  # the matched event keeps its count (asking per publish costs microseconds)
+        events = PublisherEventCallbacks(matched=lambda info: loop.on_matched(info))
         counted = True
         try:
             publisher = self.create_publisher(msg_type, topic, qos, event_callbacks=events)
@@ -182,7 +182,6 @@ class AmbNode(Node):
         loop = intraprocess.LoopPublisher(publisher, bus)
         if counted:
             loop.matched = publisher.get_subscription_count()
-        made.append(loop)
         return loop
 
     def take(self, wire, data, topic):

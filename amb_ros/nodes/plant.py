@@ -438,8 +438,6 @@ class PlantNode(AmbNode):
     def tick_realtime(self):
         if not self.deadlines.due(time.monotonic_ns()):
             return  # woken before the deadline (timer jitter)
-        self.counts['deadline_misses'] = self.deadlines.late
-        self.counts['skipped_deadlines'] = self.deadlines.skipped
         now = time.monotonic()
         command = self.voltage
         if self.voltage_stamp != self.sample_stamp():
@@ -538,7 +536,7 @@ class PlantNode(AmbNode):
     # -- health ----------------------------------------------------------------------------
     def realtime_figures(self):
         """
-        Stale fraction, achieved rate and loop latency of the run so far (``/diagnostics``).
+        Late steps, stale fraction, achieved rate and loop latency of the run so far.
 
         ``stale_fraction``: stale steps over the steps; ``achieved_rate_fraction``: samples
         published per second of wall time since the first, over ``rate_hz``;
@@ -548,7 +546,9 @@ class PlantNode(AmbNode):
         steps = max(self.deadlines.steps, 1)
         wall = (time.monotonic_ns() - self.deadlines.start_ns) * 1e-9
         p50, p99 = self.latency.percentiles(50, 99)
-        return {'stale_fraction': round(self.counts['stale'] / steps, 6),
+        return {'deadline_misses': self.deadlines.late,
+                'skipped_deadlines': self.deadlines.skipped,
+                'stale_fraction': round(self.counts['stale'] / steps, 6),
                 'achieved_rate_fraction': round(self.deadlines.steps * self.runner.dt
                                                 / max(wall, 1e-9), 6),
                 'loop_latency_us_p50': p50, 'loop_latency_us_p99': p99}
@@ -558,7 +558,7 @@ class PlantNode(AmbNode):
                       sample=self.runner.k, state=self.state, watchdog=self.tripped,
                       touchdown_now=self.runner.touchdown)
         if self.timing == 'realtime' and self.state == 'running':
-            values.update(self.realtime_figures())
+            values.update(self.realtime_figures())  # the deadlines' counts among them
         level, message = 0, 'ok'
         if self.tripped or self.runner.touchdown:
             level, message = 1, 'watchdog tripped' if self.tripped else 'touchdown'

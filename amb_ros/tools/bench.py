@@ -295,11 +295,6 @@ def _environ(**values):
                 os.environ[name] = value
 
 
-def steps_of(scenario, duration):
-    """Return the samples of a run of ``duration`` [s] of rig time."""
-    return int(round(duration * scenario.rate_hz()))
-
-
 def _network_run(name, timing, duration, overrides, env, compose=False, priority=0):
     """
     Run the network; return (samples per wall second, loop timing, bag recording).
@@ -337,7 +332,7 @@ def _network_run(name, timing, duration, overrides, env, compose=False, priority
                                    voltage.bag_ns)
         if timing == 'lockstep':
             wall = plant_wall(logs)
-            rate = steps_of(scenario, duration) / wall if wall else None
+            rate = round(duration * scenario.rate_hz()) / wall if wall else None
         else:
             rate = (len(sensors) - 1) / ((sensors.bag_ns[-1] - sensors.bag_ns[0]) * 1e-9)
         return rate, timing_stats, data
@@ -441,7 +436,7 @@ def bench_network(quick):
         _cpu_table(f'{tag}: network', per_node)
         if floor:
             _cpu_table(f'{tag}: floor', floor['cpu_us'])
-    bench_compose.bench_lockstep(quick, domain, _environ)
+    bench_compose.bench_lockstep(quick, env, _environ, _network_run)
     tags = [('normal', 0)] + ([(f'FIFO {FIFO}', FIFO)] if fifo else [])
     bench_compose.bench_realtime(quick, env, _network_run, tags)
     print('\n## network realtime (beam_pid_1khz at each rate, 5 s from the first sample; floor: '

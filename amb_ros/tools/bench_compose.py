@@ -16,8 +16,6 @@ fraction and the loop latency from the bag.
 """
 
 import re
-import subprocess
-import tempfile
 import time
 from pathlib import Path
 
@@ -47,35 +45,22 @@ def plant_wall(logs):
     return None
 
 
-def lockstep_run(name, seconds, domain, compose):
+def lockstep_run(name, seconds, env, compose, network_run):
     """
     Run ``name`` in lockstep for ``seconds`` of rig time; return (wall [s], bag gaps text).
 
-    The bag's gaps are ``describe_missing``'s words ('' for a complete bag); wall is None when
-    the plant did not report its loop.
+    ``network_run`` is the bench's network run (``bench._network_run``); wall is the plant's
+    own account of its loop (None when it gave none), the gaps ``describe_missing``'s words
+    ('' for a complete bag).
     """
     from ..core.bag.completeness import bag_completeness, describe_missing
-    from ..core.bag.reader import read_bag
-    from .launcher import start_network, stop, STOP_ORDER
-    scenario = Scenario.load(name)
-    with tempfile.TemporaryDirectory() as tmp:
-        bag = Path(tmp) / 'bag'
-        procs, _, params, logs = start_network(scenario, 'lockstep', seconds, bag,
-                                               domain=domain, compose=compose)
-        try:
-            procs['recorder'].wait(600)  # the recorder ends the run once it has every sample
-        except subprocess.TimeoutExpired:
-            pass
-        finally:
-            for node in STOP_ORDER:
-                stop(procs[node])
-            params.unlink(missing_ok=True)
-        wall = plant_wall(logs)
-        if not (bag / 'metadata.yaml').exists():
-            return wall, 'no bag'
-        samples = int(round(seconds * scenario.rate_hz()))
-        period = round(1e9 / scenario.rate_hz())
-        return wall, describe_missing(bag_completeness(read_bag(bag), samples, period))
+    rate, _, data = network_run(name, 'lockstep', seconds, [], env, compose=compose)
+    if data is None:
+        return None, 'no bag'
+    rate_hz = Scenario.load(name).rate_hz()
+    samples = int(round(seconds * rate_hz))
+    gaps = describe_missing(bag_completeness(data, samples, round(1e9 / rate_hz)))
+    return (samples / rate if rate else None), gaps
 
 
 def sim_wall(name, seconds):
@@ -95,7 +80,7 @@ def rate_of(lengths, walls, rate_hz):
     return (long - short) * rate_hz / (w_long - w_short)
 
 
-def bench_lockstep(quick, domain, environ):
+def bench_lockstep(quick, env, environ, network_run):
     """Print the lockstep rows; return {label: samples/s}."""
     name = 'beam_pid'
     rate_hz = Scenario.load(name).rate_hz()
@@ -107,7 +92,7 @@ def bench_lockstep(quick, domain, environ):
     rates = {}
     for label, (values, compose) in ROWS.items():
         with environ(**values):
-            runs = [lockstep_run(name, s, domain, compose) for s in lengths]
+            runs = [lockstep_run(name, s, env, compose, network_run) for s in lengths]
         rates[label] = rate = rate_of(lengths, [wall for wall, _ in runs], rate_hz)
         gaps = '; '.join(g for _, g in runs if g) or 'complete'
         shown = f'{rate:7.0f}/s ({rate / limit:.3f} of amb sim)' if rate else 'no rate'
