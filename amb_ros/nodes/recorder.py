@@ -332,8 +332,9 @@ class RecorderNode(AmbNode):
             self.messages[topic] += 1
             self.written += len(data)
 
-        self.subscriptions_by_topic[topic] = self.subscribe_counting_losses(cls, topic, write,
-                                                                            qos)
+        # the message_lost count (subscribe_counting_losses) is off: with its event handlers
+        # a recorder once took 3 s to exit on SIGINT; cause open
+        self.subscriptions_by_topic[topic] = self.subscribe_bytes(cls, topic, write, qos)
 
     def subscribe_counting_losses(self, cls, topic, write, qos):
         """
@@ -456,7 +457,6 @@ class RecorderNode(AmbNode):
     def status(self):
         total = sum(self.messages.values())
         values = {'path': self.path, 'messages': total, 'topics': len(self.types),
-                  'dropped': sum(self.dropped.values()),
                   'resends': self.resends,
                   'writers_unmatched': ','.join(self.writers_unmatched()) or 'none'}
         level, message = 0, 'recording'
